@@ -1,0 +1,1 @@
+//! placeholder until the wind helper lands

@@ -1,0 +1,1 @@
+//! Shared nothing: the acceptance suite lives in `suite/physics`.
