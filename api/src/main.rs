@@ -1,1 +1,33 @@
-fn main(){}
+//! `gauntlet`: the command line of the Gauntlet flight-test service.
+
+mod bench;
+mod plant_cmd;
+mod vehicle_file;
+
+use clap::{Parser, Subcommand};
+
+/// Puts a fault-tolerant air-taxi flight control system through randomized flights.
+#[derive(Debug, Parser)]
+#[command(name = "gauntlet", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// The flight physics alone: trim, step convergence.
+    #[command(subcommand)]
+    Plant(plant_cmd::PlantCommand),
+    /// Speed measurements (real-time factors per core).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Plant(cmd) => plant_cmd::run(cmd),
+        Command::Bench(cmd) => bench::run(cmd),
+    }
+}

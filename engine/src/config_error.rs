@@ -17,7 +17,10 @@ pub struct ConfigError {
 impl ConfigError {
     /// An error on `field` saying `message`.
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self { field: field.into(), message: message.into() }
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 
     /// The same error seen from one level up: `prefix.field`.
@@ -44,7 +47,10 @@ pub fn finite(field: &str, value: f64) -> Result<f64, ConfigError> {
     if value.is_finite() {
         Ok(value)
     } else {
-        Err(ConfigError::new(field, format!("must be a finite number, got {value}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be a finite number, got {value}"),
+        ))
     }
 }
 
@@ -64,6 +70,9 @@ pub fn non_negative(field: &str, value: f64) -> Result<f64, ConfigError> {
     if value >= 0.0 {
         Ok(value)
     } else {
-        Err(ConfigError::new(field, format!("must be >= 0, got {value}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be >= 0, got {value}"),
+        ))
     }
 }

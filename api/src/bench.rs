@@ -1,0 +1,81 @@
+//! `gauntlet bench ...`: real-time factors, one core.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+use gauntlet_engine::open_loop::{fly_trimmed, paper_weather};
+use gauntlet_engine::plant::PlantConfig;
+use serde_json::json;
+
+use crate::vehicle_file::load_plant;
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// The plant alone: full 18-rotor model, paper wind (shear, gusts, Dryden), eq. 70 torques.
+    Plant(PlantBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlantBenchArgs {
+    /// Vehicle parameter file (TOML).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// RK4 step [s].
+    #[arg(long, default_value_t = PlantConfig::default().dt_s)]
+    dt: f64,
+    /// Simulated seconds per repetition.
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Repetitions (each a different turbulence seed); the median is reported.
+    #[arg(long, default_value_t = 5)]
+    repeat: u32,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
+    match cmd {
+        BenchCommand::Plant(a) => plant(a),
+    }
+}
+
+fn plant(a: PlantBenchArgs) -> anyhow::Result<()> {
+    let config = PlantConfig {
+        dt_s: a.dt,
+        ..PlantConfig::default()
+    };
+    let plant = load_plant(a.vehicle.as_deref(), config)?;
+    let env = paper_weather();
+    env.validate(plant.vehicle.rotor_count())?;
+    let mut factors = Vec::new();
+    let mut step_ns = Vec::new();
+    for seed in 0..a.repeat.max(1) {
+        let start = Instant::now();
+        let flight = fly_trimmed(&plant, &env, 100.0, a.seconds, u64::from(seed))?;
+        let wall = start.elapsed().as_secs_f64();
+        factors.push(flight.sim_time_s / wall);
+        step_ns.push(wall * 1e9 / flight.steps as f64);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let rtf = median(&mut factors);
+    let ns = median(&mut step_ns);
+    if a.json {
+        let out = json!({
+            "benchmark": "plant", "rotors": plant.vehicle.rotor_count(), "dt_s": a.dt,
+            "seconds_per_repeat": a.seconds, "repeat": a.repeat, "threads": 1,
+            "real_time_factor_per_core": rtf, "ns_per_step": ns,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "plant, {} rotors, RK4 dt = {} s, paper wind + turbulence + gusts, 1 thread: {:.0}× real time per core ({:.0} ns per step, median of {})",
+            plant.vehicle.rotor_count(), a.dt, rtf, ns, a.repeat
+        );
+    }
+    Ok(())
+}
