@@ -51,7 +51,7 @@ fn plant(a: PlantBenchArgs) -> anyhow::Result<()> {
     env.validate(plant.vehicle.rotor_count())?;
     let mut factors = Vec::new();
     let mut step_ns = Vec::new();
-    for seed in 0..a.repeat.max(1) {
+    for seed in 0..a.repeat {
         let start = Instant::now();
         let flight = fly_trimmed(&plant, &env, 100.0, a.seconds, u64::from(seed))?;
         let wall = start.elapsed().as_secs_f64();

@@ -113,6 +113,11 @@ fn trim(a: TrimArgs) -> anyhow::Result<()> {
 }
 
 fn convergence(a: ConvergenceArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.seconds > 0.0 && a.seconds.is_finite(),
+        "--seconds must be a positive number, got {}",
+        a.seconds
+    );
     let env = paper_weather();
     let coarse = PlantConfig {
         dt_s: a.dt,

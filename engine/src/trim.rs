@@ -3,7 +3,6 @@
 use nalgebra::{DMatrix, DVector, Vector3, Vector4};
 
 use crate::loads::{airframe_loads, LoadInputs, RotorLoad};
-use crate::motor;
 use crate::plant::Plant;
 use crate::rigid_body::{attitude_from_euler, RigidBodyState};
 
@@ -47,6 +46,9 @@ pub enum TrimError {
         /// The limit \[A\].
         max_a: f64,
     },
+    /// The altitude is not a finite number.
+    #[error("altitude must be a finite number of metres, got {0}")]
+    InvalidAltitude(f64),
     /// The iteration did not settle.
     #[error("hover trim did not converge (residual {0:.3e})")]
     NoConvergence(f64),
@@ -61,6 +63,9 @@ pub enum TrimError {
 /// for this geometry. For the default, symmetric layout it converges to equal
 /// speeds; a CoG offset or odd geometry gives unequal ones.
 pub fn hover_trim(plant: &Plant, altitude_m: f64) -> Result<HoverTrim, TrimError> {
+    if !altitude_m.is_finite() {
+        return Err(TrimError::InvalidAltitude(altitude_m));
+    }
     let v = &plant.vehicle;
     let n = v.rotor_count();
     let g = allocation_matrix(plant);
@@ -167,7 +172,8 @@ pub fn allocation_matrix(plant: &Plant) -> DMatrix<f64> {
     })
 }
 
-/// The rotor speeds of [`hover_trim`] as an initial state for a flight at rest.
+/// A level airframe at rest at `altitude_m` heading `yaw_rad`: the body state of
+/// a hover trim, to start a flight from with the trim's rotor speeds.
 pub fn trimmed_state(altitude_m: f64, yaw_rad: f64) -> RigidBodyState {
     RigidBodyState {
         position_ned: Vector3::new(0.0, 0.0, -altitude_m),
@@ -175,13 +181,4 @@ pub fn trimmed_state(altitude_m: f64, yaw_rad: f64) -> RigidBodyState {
         attitude: attitude_from_euler(0.0, 0.0, yaw_rad),
         body_rates_b: Vector3::zeros(),
     }
-}
-
-/// Steady throttle for each rotor of a trim (convenience for open-loop flights).
-pub fn trim_throttles(plant: &Plant, trim: &HoverTrim) -> Vec<f64> {
-    let m = &plant.vehicle.params.motor;
-    trim.thrust_n
-        .iter()
-        .map(|&f| motor::throttle_for_thrust(m, f, plant.vehicle.b_hover, plant.vehicle.d_hover))
-        .collect()
 }

@@ -293,7 +293,7 @@ impl VehicleParams {
     /// and validates it. Parse errors carry toml's line and column.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let params: Self =
-            toml::from_str(text).map_err(|e| ConfigError::new("vehicle", e.to_string()))?;
+            toml::from_str(text).map_err(|e| ConfigError::new("vehicle file", e.to_string()))?;
         params.validate()?;
         Ok(params)
     }

@@ -160,7 +160,7 @@ impl TurbulenceState {
     /// ground) and airspeed `airspeed_m_s` (m/s, floored at 1 m/s), with the
     /// exact discretisation of the module docs. Draws five standard normals
     /// from `rng` (u, v1, v2, w1, w2); draws nothing and does nothing when
-    /// turbulence is off or `dt` ≤ 0.
+    /// turbulence is off or `dt` is not > 0.
     pub fn step<R: Rng + ?Sized>(
         &mut self,
         cfg: &Turbulence,
@@ -169,7 +169,7 @@ impl TurbulenceState {
         dt: f64,
         rng: &mut R,
     ) {
-        if !cfg.is_enabled() || !(dt > 0.0) {
+        if !cfg.is_enabled() || dt.is_nan() || dt <= 0.0 {
             return;
         }
         let s = scales(cfg.w20_m_s, height_agl_m);

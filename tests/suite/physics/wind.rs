@@ -158,7 +158,7 @@ fn check_dryden_statistics(dt: f64) {
 
     let steps = (DURATION_S / dt).round() as usize;
     for seed in 0..SEEDS {
-        let mut rng = ChaCha8Rng::seed_from_u64(0x57_1Du64 + seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
         let mut state = TurbulenceState::stationary(&cfg, &mut rng);
         u.restart();
         v.restart();
