@@ -182,10 +182,9 @@ mod tests {
         let p = params();
         for guess in [0.0, 1e-3, 0.05, 0.5, 3.0, f64::NAN] {
             let li = solve_inflow(&p, 0.0, 0.0, guess);
-            assert!(
-                (li - static_inflow(&p)).abs() < 1e-12,
-                "guess {guess}: {li}"
-            );
+            // The stopping rule's bound (NEWTON_STEP_TOLERANCE): error < 5·(1e-6)².
+            let err = (li - static_inflow(&p)).abs();
+            assert!(err < 1e-11, "guess {guess}: {li}, error {err}");
         }
     }
 
