@@ -1,7 +1,10 @@
 //! `gauntlet`: the command line of the Gauntlet flight-test service.
 
 mod bench;
+mod fly_cmd;
 mod plant_cmd;
+mod scenario_file;
+mod timeseries_file;
 mod vehicle_file;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +25,10 @@ enum Command {
     /// Speed measurements (real-time factors per core).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Fly one scenario and print its FlightReport.
+    Fly(fly_cmd::FlyArgs),
+    /// Fly every experiment of the paper and print Tables 2–4 and the safety experiment beside the paper's numbers.
+    Paper(fly_cmd::PaperArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -29,6 +36,8 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Plant(cmd) => plant_cmd::run(cmd),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Fly(a) => fly_cmd::fly(a),
+        Command::Paper(a) => fly_cmd::paper(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

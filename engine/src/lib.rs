@@ -24,6 +24,7 @@
 #![deny(missing_docs)]
 
 pub mod config_error;
+pub mod control;
 pub mod disturbance;
 pub mod faults;
 pub mod loads;

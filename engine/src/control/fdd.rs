@@ -1,0 +1,1283 @@
+//! Two-stage fault detection and diagnosis (FDD) of the rotors' loss of
+//! effectiveness, paper §3.3 (eqs. 47–54, Algorithm 1), as read in DESIGN.md
+//! §3.7–3.8.
+//!
+//! **Stage 1** (eqs. 47–50, Algorithm 1 lines 7–19): one adaptive EKF (aEKF)
+//! per motor on x_m = [ω, x2], where x2 = α_j d_j is the rotor's *effective*
+//! drag coefficient \[N m s²\] (the plant's load torque is α_j d_j ω², DESIGN.md
+//! §3.8). Then d̄ = median over rotors of x̂2 (Algorithm 1 line 20), the
+//! "equivalent drag coefficient".
+//!
+//! **Stage 2** (eqs. 51–54): recursive least squares with forgetting λ_f on
+//! ȳ = Φ α, Φ = Mᵀ = [B G diag(u_c); −k2 d̄ diag(ω²)] (a (4+N)×N matrix). The
+//! four attitude/altitude rows are optional (the caller supplies them); the N
+//! motor rows come from Stage 1. The batch update (53)–(54) is carried out as
+//! an exactly equivalent sequence of rank-1 updates (see [`Fdd::update`]).
+//!
+//! Everything is preallocated in [`Fdd::new`]; [`Fdd::update`] does not
+//! allocate.
+
+use nalgebra::{DMatrix, Vector4};
+use serde::{Deserialize, Serialize};
+
+use crate::config_error::{finite, non_negative, positive, ConfigError};
+use crate::vehicle::MotorParams;
+
+/// d̄ is floored at this fraction of the initial drag `drag_init`, so the motor
+/// rows of Φ (eq. 52b) keep their sign even if most aEKFs read zero drag (a
+/// vehicle in that state is lost anyway; the floor only keeps the numbers sane).
+const MEDIAN_DRAG_FLOOR_REL: f64 = 1e-3;
+
+/// Tuning of the two-stage FDD. `Default` is Table 1 of the paper for the two
+/// forgetting factors; the paper gives no initial covariances, so those are
+/// engineering choices for DESIGN.md §2's motor and sensors (documented per field).
+///
+/// Process-noise values are per FDD step (the paper's Q(k) is a discrete-time
+/// covariance), drag values relative to the `drag_init` passed to [`Fdd::new`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FddConfig {
+    /// λ_m, forgetting factor of the adaptive R and Q (eqs. 50d–e), in (0, 1]
+    /// (Table 1: 0.956) \[–\].
+    pub lambda_m: f64,
+    /// λ_f, forgetting factor of the RLS (eqs. 53–54), in (0, 1]
+    /// (Table 1: 0.985) \[–\].
+    pub lambda_f: f64,
+    /// 1σ of the initial speed estimate, √P⁺(0)₁₁ \[rad/s\] (default 1, twice the
+    /// sensor's 0.5 rad/s: the first estimate is one measurement).
+    pub p0_speed_rad_s: f64,
+    /// 1σ of the initial drag estimate relative to `drag_init`,
+    /// √P⁺(0)₂₂ / d_init \[–\] (default 0.3: a healthy rotor's drag is known
+    /// to tens of per cent before flight).
+    pub p0_drag_rel: f64,
+    /// Initial process noise on ω, √Q(0)₁₁ per step \[rad/s\] (default 0.05;
+    /// current noise of 0.2 A alone gives K_t/I_R · 0.2 A · 10 ms ≈ 0.01 rad/s,
+    /// the rest covers model error; eq. 50e adapts it).
+    pub q0_speed_rad_s: f64,
+    /// Initial process noise on x2 relative to `drag_init`, √Q(0)₂₂ / d_init per
+    /// step \[–\] (default 0.01; eq. 50e adapts it).
+    pub q0_drag_rel: f64,
+    /// Initial measurement noise of ω, √R(0) \[rad/s\] (default 0.5, the rotor
+    /// speed sensor's 1σ, DESIGN.md §2; eq. 50d adapts it).
+    pub r0_speed_rad_s: f64,
+    /// Floor on √Q₁₁ per step \[rad/s\] after each eq. 50e update (default
+    /// 1e-3: tiny; keeps the speed filter from locking onto its model).
+    pub q_floor_speed_rad_s: f64,
+    /// Floor on √Q₂₂ / d_init per step \[–\] after each eq. 50e update (default
+    /// 1e-3, i.e. a drag random walk of ≈ 1 %/√s at 100 Hz). Eq. 50e alone lets
+    /// Q₂₂ decay geometrically while the drag is steady, which would put the
+    /// drag filter to sleep before a fault; this floor keeps it awake.
+    pub q_floor_drag_rel: f64,
+    /// Floor on √R after each eq. 50d update \[rad/s\] (default 1e-3: tiny;
+    /// keeps R > 0 so the gain (50b) is defined).
+    pub r_floor_speed_rad_s: f64,
+    /// Ceiling on √R after each eq. 50d update \[rad/s\] (default 2, four times
+    /// the sensor's 1σ). R is the speed *sensor's* noise, known to a small
+    /// factor; after an abrupt fault eq. 50d reads the model mismatch in the
+    /// residual as sensor noise, R grows, the gain shrinks, the residual grows,
+    /// and the filter stops listening to its measurement (seen without the
+    /// ceiling: ω̂ drifting from 208 to 37 rad/s within 5 s of α → 0, with
+    /// √R ≈ 14 rad/s). The ceiling leaves that mismatch to Q (eq. 50e).
+    pub r_ceiling_speed_rad_s: f64,
+    /// n0 in N(0) = n0 I (eq. 54) \[s⁴/rad², the inverse square of ȳ's unit\]
+    /// (default 1e-7). N is the covariance of α̂ per unit ȳ variance, so 1/n0 is
+    /// the weight of the prior α̂(0) = 1. A hover motor row weighs
+    /// (k2 d̄ ω²)² ≈ 9.3e4 and under λ_f = 0.985 the RLS remembers ≈ 1/(1 − λ_f)
+    /// ≈ 67 steps, so its steady N_jj ≈ (1 − λ_f)/(k2 d̄ ω²)² ≈ 1.6e-7: n0 = 1e-7
+    /// makes the prior "healthy at take-off" worth one memory length of data,
+    /// decaying as λ_f^k, which rides out the aEKFs' first-second transient
+    /// (with n0 = 1 the first noisy drag estimates went straight into α̂, down
+    /// to 0.7 on healthy rotors in the first 50 ms).
+    pub rls_n0: f64,
+    /// Wind-up guard: upper bound on each diagonal entry of N (eq. 54), same unit
+    /// as `rls_n0` (default 1e-3; this also bounds trace N ≤ N_R · rls_n_max).
+    /// Under forgetting an unexcited direction (a stopped rotor: ω = 0 zeroes
+    /// its motor row and u_c = 0 its attitude column) grows as λ_f^{−k} without
+    /// bound. 1e-3 is the steady N_jj of a rotor turning at ≈ 23 rad/s, below
+    /// which a rotor makes no useful force, so the guard never acts on a working
+    /// rotor, and a restarted rotor's first row still resets its α̂ (c² N_jj ≥ 1).
+    pub rls_n_max: f64,
+}
+
+impl Default for FddConfig {
+    fn default() -> Self {
+        Self {
+            lambda_m: 0.956,
+            lambda_f: 0.985,
+            p0_speed_rad_s: 1.0,
+            p0_drag_rel: 0.3,
+            q0_speed_rad_s: 0.05,
+            q0_drag_rel: 0.01,
+            r0_speed_rad_s: 0.5,
+            q_floor_speed_rad_s: 1e-3,
+            q_floor_drag_rel: 1e-3,
+            r_floor_speed_rad_s: 1e-3,
+            r_ceiling_speed_rad_s: 2.0,
+            rls_n0: 1e-7,
+            rls_n_max: 1e-3,
+        }
+    }
+}
+
+impl FddConfig {
+    /// Checks every field, naming the first one out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, v) in [("lambda_m", self.lambda_m), ("lambda_f", self.lambda_f)] {
+            finite(name, v)?;
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(ConfigError::new(
+                    name,
+                    format!("must be in (0, 1], got {v}"),
+                ));
+            }
+        }
+        positive("p0_speed_rad_s", self.p0_speed_rad_s)?;
+        positive("p0_drag_rel", self.p0_drag_rel)?;
+        non_negative("q0_speed_rad_s", self.q0_speed_rad_s)?;
+        non_negative("q0_drag_rel", self.q0_drag_rel)?;
+        positive("r0_speed_rad_s", self.r0_speed_rad_s)?;
+        non_negative("q_floor_speed_rad_s", self.q_floor_speed_rad_s)?;
+        non_negative("q_floor_drag_rel", self.q_floor_drag_rel)?;
+        positive("r_floor_speed_rad_s", self.r_floor_speed_rad_s)?;
+        positive("r_ceiling_speed_rad_s", self.r_ceiling_speed_rad_s)?;
+        if self.r_ceiling_speed_rad_s < self.r_floor_speed_rad_s {
+            return Err(ConfigError::new(
+                "r_ceiling_speed_rad_s",
+                format!(
+                    "must be >= r_floor_speed_rad_s ({}), got {}",
+                    self.r_floor_speed_rad_s, self.r_ceiling_speed_rad_s
+                ),
+            ));
+        }
+        positive("rls_n0", self.rls_n0)?;
+        positive("rls_n_max", self.rls_n_max)?;
+        Ok(())
+    }
+}
+
+/// The four attitude/altitude rows of the regression (eqs. 51–52), computed by
+/// the caller from the inner-loop model (eq. 25).
+#[derive(Debug, Clone, Copy)]
+pub struct AttitudeRows<'a> {
+    /// B(x) G diag(u_c), a 4×N_R matrix: row i, column j is the contribution of
+    /// rotor j at full effectiveness to ẍ_i \[rad/s² per unit α for φ, θ, ψ;
+    /// m/s² for z\].
+    pub regressor: &'a DMatrix<f64>,
+    /// ẍ − F(ẋ) (eq. 52a, upper block), same units as the rows of `regressor`.
+    pub target: Vector4<f64>,
+}
+
+/// What the FDD sees at one sample. A non-finite speed leaves that rotor's aEKF
+/// unchanged for the sample (a non-finite current also keeps the previous
+/// I_m(k−1)); a non-finite attitude row is skipped.
+#[derive(Debug, Clone, Copy)]
+pub struct FddInputs<'a> {
+    /// T_s, time since the previous sample \[s\], > 0.
+    pub dt_s: f64,
+    /// Measured rotor speeds ω_j (noisy) \[rad/s\], rotor 1 first, length N_R.
+    pub rotor_speed_rad_s: &'a [f64],
+    /// Measured motor currents I_m,j at this sample (noisy) \[A\], length N_R.
+    pub current_a: &'a [f64],
+    /// The attitude/altitude rows of eq. 52, or `None` to run the RLS on the
+    /// motor rows only.
+    pub attitude_rows: Option<AttitudeRows<'a>>,
+}
+
+/// Covariances of one motor's aEKF (symmetric 2×2, upper triangle stored).
+#[derive(Debug, Clone, Copy)]
+struct MotorCov {
+    /// P⁺ (eq. 50g) \[rad²/s², rad/s · N m s², (N m s²)²\].
+    p11: f64,
+    p12: f64,
+    p22: f64,
+    /// Q (eq. 50e), per step, same units as P.
+    q11: f64,
+    q12: f64,
+    q22: f64,
+    /// R (eq. 50d) \[rad²/s²\].
+    r: f64,
+}
+
+/// The two-stage FDD of paper §3.3 for N_R rotors.
+#[derive(Debug, Clone)]
+pub struct Fdd {
+    /// k1 = B_m/I_R \[1/s\], k2 = 1/I_R \[1/(kg m²)\], k3 = K_t/I_R \[rad/(s² A)\] (eq. 47).
+    k1: f64,
+    k2: f64,
+    k3: f64,
+    lambda_m: f64,
+    lambda_f: f64,
+    /// Floors (squared, absolute units) on Q₁₁, Q₂₂ and R.
+    q11_floor: f64,
+    q22_floor: f64,
+    r_floor: f64,
+    r_ceiling: f64,
+    rls_n0: f64,
+    rls_n_max: f64,
+    median_floor: f64,
+    /// ω̂⁺_j \[rad/s\].
+    omega: Vec<f64>,
+    /// x̂2⁺_j = α_j d_j \[N m s²\].
+    x2: Vec<f64>,
+    cov: Vec<MotorCov>,
+    /// I_m,j(k−1), the input of the next prediction (Algorithm 1 line 9) \[A\].
+    current_prev: Vec<f64>,
+    /// d̄ \[N m s²\].
+    median_drag: f64,
+    /// α̂_j, in \[0, 1\].
+    alpha: Vec<f64>,
+    /// N (eq. 54), N_R×N_R column-major, symmetric.
+    n_mat: Vec<f64>,
+    /// Whether N is diagonal (true until an attitude row couples the rotors);
+    /// then a motor row touches one entry of N.
+    n_diagonal: bool,
+    /// Scratch: a column of N, a dense row φ, N φ, sort buffer for the median.
+    scratch_col: Vec<f64>,
+    scratch_phi: Vec<f64>,
+    scratch_sort: Vec<f64>,
+}
+
+impl Fdd {
+    /// A filter for `rotor_count` rotors of one motor type.
+    ///
+    /// `drag_init` is the nominal drag coefficient d_s \[N m s²\] (x̂2⁺(0) for every
+    /// rotor, and the scale of the relative drag settings), `omega_init` the
+    /// initial speeds ω̂⁺(0) \[rad/s\] (e.g. the first measurement). α̂(0) = 1 and
+    /// N(0) = n0 I. The first prediction uses the steady-state current of
+    /// (`omega_init`, `drag_init`) as I_m(0).
+    pub fn new(
+        cfg: &FddConfig,
+        motor: &MotorParams,
+        rotor_count: usize,
+        drag_init: f64,
+        omega_init: &[f64],
+    ) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        if rotor_count == 0 {
+            return Err(ConfigError::new("rotor_count", "must be at least 1"));
+        }
+        positive("drag_init", drag_init)?;
+        if omega_init.len() != rotor_count {
+            return Err(ConfigError::new(
+                "omega_init",
+                format!("must have {rotor_count} entries, got {}", omega_init.len()),
+            ));
+        }
+        for (j, &w) in omega_init.iter().enumerate() {
+            finite(&format!("omega_init[{j}]"), w)?;
+        }
+        positive("motor.rotor_inertia_kg_m2", motor.rotor_inertia_kg_m2)?;
+        positive("motor.kt_nm_per_a", motor.kt_nm_per_a)?;
+        non_negative("motor.damping_nm_s", motor.damping_nm_s)?;
+
+        let i_r = motor.rotor_inertia_kg_m2;
+        let (k1, k2, k3) = (motor.damping_nm_s / i_r, 1.0 / i_r, motor.kt_nm_per_a / i_r);
+        let sq = |x: f64| x * x;
+        let cov = MotorCov {
+            p11: sq(cfg.p0_speed_rad_s),
+            p12: 0.0,
+            p22: sq(cfg.p0_drag_rel * drag_init),
+            q11: sq(cfg.q0_speed_rad_s),
+            q12: 0.0,
+            q22: sq(cfg.q0_drag_rel * drag_init),
+            r: sq(cfg.r0_speed_rad_s),
+        };
+        // Steady-state current of eq. 47 at the initial state: ω̇ = 0.
+        let current_prev = omega_init
+            .iter()
+            .map(|&w| (k1 * w + k2 * drag_init * w * w) / k3)
+            .collect();
+        let n = rotor_count;
+        let mut n_mat = vec![0.0; n * n];
+        for j in 0..n {
+            n_mat[j * n + j] = cfg.rls_n0;
+        }
+        Ok(Self {
+            k1,
+            k2,
+            k3,
+            lambda_m: cfg.lambda_m,
+            lambda_f: cfg.lambda_f,
+            q11_floor: sq(cfg.q_floor_speed_rad_s),
+            q22_floor: sq(cfg.q_floor_drag_rel * drag_init),
+            r_floor: sq(cfg.r_floor_speed_rad_s),
+            r_ceiling: sq(cfg.r_ceiling_speed_rad_s),
+            rls_n0: cfg.rls_n0,
+            rls_n_max: cfg.rls_n_max,
+            median_floor: MEDIAN_DRAG_FLOOR_REL * drag_init,
+            omega: omega_init.to_vec(),
+            x2: vec![drag_init; n],
+            cov: vec![cov; n],
+            current_prev,
+            median_drag: drag_init,
+            alpha: vec![1.0; n],
+            n_mat,
+            n_diagonal: true,
+            scratch_col: vec![0.0; n],
+            scratch_phi: vec![0.0; n],
+            scratch_sort: vec![0.0; n],
+        })
+    }
+
+    /// Number of rotors N_R.
+    pub fn rotor_count(&self) -> usize {
+        self.alpha.len()
+    }
+
+    /// α̂_j, the estimated effectiveness of each rotor, in \[0, 1\] \[–\].
+    pub fn alpha_hat(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// x̂2_j = α_j d_j, each aEKF's effective drag coefficient \[N m s²\].
+    pub fn drag_estimates(&self) -> &[f64] {
+        &self.x2
+    }
+
+    /// d̄, the median of [`Self::drag_estimates`] (Algorithm 1 line 20; floored at
+    /// 1e-3 · `drag_init`) \[N m s²\].
+    pub fn median_drag(&self) -> f64 {
+        self.median_drag
+    }
+
+    /// ω̂⁺_j, each aEKF's filtered rotor speed \[rad/s\].
+    pub fn speed_estimates(&self) -> &[f64] {
+        &self.omega
+    }
+
+    /// √R_j, each aEKF's adapted speed-measurement noise (eq. 50d) \[rad/s\].
+    pub fn speed_noise_estimate(&self, rotor: usize) -> f64 {
+        self.cov[rotor].r.sqrt()
+    }
+
+    /// One FDD sample (Algorithm 1, lines 7–23).
+    ///
+    /// Stage 2 applies the batch RLS (53)–(54) as rank-1 updates. With
+    /// N̄ = N(k−1)/λ, eq. 54 reads N(k) = N̄ − N̄ M (I + Mᵀ N̄ M)⁻¹ Mᵀ N̄ (pull λ out
+    /// of the inverse), i.e. by the matrix inversion lemma
+    /// N(k)⁻¹ = λ N(k−1)⁻¹ + Σ_i φ_i φ_iᵀ over the rows φ_iᵀ of Φ = Mᵀ; and eq. 53
+    /// gives N(k)⁻¹ α̂(k) = λ N(k−1)⁻¹ α̂(k−1) + Σ_i φ_i ȳ_i. Starting from
+    /// P = N̄ and applying, row by row, g = P φ/(1 + φᵀ P φ),
+    /// α̂ ← α̂ + g (ȳ_i − φᵀ α̂), P ← P − g φᵀ P, gives P⁻¹ ← P⁻¹ + φ φᵀ and
+    /// P⁻¹ α̂ ← P⁻¹ α̂ + φ ȳ_i each time, so after all rows both sums are the
+    /// batch ones: the same N(k) and α̂(k), provided the forgetting is applied
+    /// once per step (not per row) and α̂ is clamped to \[0, 1\] only after the
+    /// last row. A motor row is c e_jᵀ with c = −k2 d̄ ω̂_j², so its update costs
+    /// one column of N.
+    ///
+    /// # Panics
+    /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
+    /// `dt_s` is not positive.
+    pub fn update(&mut self, inputs: &FddInputs<'_>) {
+        let n = self.rotor_count();
+        assert_eq!(
+            inputs.rotor_speed_rad_s.len(),
+            n,
+            "rotor_speed_rad_s length"
+        );
+        assert_eq!(inputs.current_a.len(), n, "current_a length");
+        assert!(inputs.dt_s > 0.0, "dt_s must be > 0, got {}", inputs.dt_s);
+        if let Some(rows) = &inputs.attitude_rows {
+            assert_eq!(rows.regressor.shape(), (4, n), "attitude regressor shape");
+        }
+
+        // ---- Stage 1: one aEKF per motor (Algorithm 1 lines 7–19).
+        for j in 0..n {
+            self.motor_ekf_step(
+                j,
+                inputs.dt_s,
+                inputs.rotor_speed_rad_s[j],
+                inputs.current_a[j],
+            );
+        }
+
+        // ---- Algorithm 1 line 20: d̄ = median_j x̂2_j.
+        self.median_drag = median(&self.x2, &mut self.scratch_sort).max(self.median_floor);
+
+        // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23.
+        rls_forget(&mut self.n_mat, self.lambda_f);
+        if let Some(rows) = &inputs.attitude_rows {
+            for i in 0..4 {
+                for j in 0..n {
+                    self.scratch_phi[j] = rows.regressor[(i, j)];
+                }
+                let y = rows.target[i];
+                if self.scratch_phi.iter().all(|v| v.is_finite()) && y.is_finite() {
+                    rls_dense_row(
+                        &mut self.n_mat,
+                        &mut self.alpha,
+                        &self.scratch_phi,
+                        y,
+                        &mut self.scratch_col,
+                    );
+                    self.n_diagonal = false;
+                }
+            }
+        }
+        let d_bar = self.median_drag;
+        for j in 0..n {
+            let w = self.omega[j];
+            // Motor row j of eq. 52: φ = −k2 d̄ ω_j² e_j, ȳ_j = ω̇_j + k1 ω_j − k3 I_m,j,
+            // with ω_j = ω̂⁺_j and ω̇_j the model derivative (47) at the posterior
+            // x̂⁺_j with this sample's current: ω̇ = −k1 ω̂ − k2 x̂2 ω̂² + k3 I_m, so
+            // ȳ_j = −k2 x̂2_j ω̂_j² exactly (written so; the current noise cancels).
+            // A difference of successive posteriors would add K₁ d/T_s, noise of
+            // several rad/s² (≈ a few % of the drag term k2 d ω² ≈ 300 rad/s²)
+            // whose drag information the aEKF has already folded into x̂2.
+            let c = -self.k2 * d_bar * w * w;
+            let y = -self.k2 * self.x2[j] * w * w;
+            if c != 0.0 && c.is_finite() && y.is_finite() {
+                rls_unit_row(
+                    &mut self.n_mat,
+                    &mut self.alpha,
+                    j,
+                    c,
+                    y,
+                    &mut self.scratch_col,
+                    self.n_diagonal,
+                );
+            }
+        }
+        if !self.n_diagonal {
+            mirror_upper(&mut self.n_mat, n);
+        }
+        self.guard_n();
+        // The paper clamps the estimates (after the whole step, so the step itself
+        // is the exact batch RLS above).
+        for a in &mut self.alpha {
+            *a = if a.is_finite() {
+                a.clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+        }
+    }
+
+    /// Algorithm 1 lines 8–18 for motor `j`.
+    #[inline]
+    fn motor_ekf_step(&mut self, j: usize, ts: f64, z: f64, current: f64) {
+        let (k1, k2, k3) = (self.k1, self.k2, self.k3);
+        let lm = self.lambda_m;
+        let w = self.omega[j];
+        let x2 = self.x2[j];
+        let c = self.cov[j];
+
+        // Prediction (line 9): Euler on eq. 47 with I_m(k−1).
+        let f1 = -k1 * w - k2 * x2 * w * w + k3 * self.current_prev[j];
+        let w_pred = w + ts * f1;
+        let x2_pred = x2;
+        // Line 10: P⁻ = F_d P⁺ F_dᵀ + Q(k−1), F_d = I + T_s F_m, F_m of eq. 48 at
+        // x̂⁺(k−1): F_d = [[a11, a12], [0, 1]].
+        let a11 = 1.0 + ts * (-k1 - 2.0 * k2 * x2 * w);
+        let a12 = -ts * k2 * w * w;
+        let r1 = a11 * c.p11 + a12 * c.p12; // (F_d P)₁₁
+        let r2 = a11 * c.p12 + a12 * c.p22; // (F_d P)₁₂
+        let m11 = r1 * a11 + r2 * a12 + c.q11;
+        let m12 = r2 + c.q12;
+        let m22 = c.p22 + c.q22;
+
+        // Correction, H = [1 0] (DESIGN.md §3.7). Gain (50b) with R(k−1).
+        let r_prev = c.r;
+        let s = m11 + r_prev;
+        let kg1 = m11 / s;
+        let kg2 = m12 / s;
+        // Innovation (50a).
+        let d = z - w_pred;
+        // State update (50f).
+        let w_post = w_pred + kg1 * d;
+        let x2_post = x2_pred + kg2 * d;
+        // Joseph form (50g) with the R that computed K (DESIGN.md §3.7):
+        // (I − K H) = [[1 − K₁, 0], [−K₂, 1]].
+        let g = 1.0 - kg1;
+        let p11 = g * g * m11 + r_prev * kg1 * kg1;
+        let p12 = g * (m12 - kg2 * m11) + r_prev * kg1 * kg2;
+        let p22 = m22 - 2.0 * kg2 * m12 + kg2 * kg2 * m11 + r_prev * kg2 * kg2;
+        // Residual (50c) after the update.
+        let eps = z - w_post;
+        // Adaptive R (50d) with H P⁻ Hᵀ = P⁻₁₁; floored so R > 0, and capped (see
+        // `FddConfig::r_ceiling_speed_rad_s`).
+        let r = (lm * r_prev + (1.0 - lm) * (eps * eps + m11)).clamp(self.r_floor, self.r_ceiling);
+        // Adaptive Q (50e): a convex combination of PSD matrices, so PSD; raising
+        // the diagonal to its floor adds a nonnegative diagonal matrix: still PSD.
+        let kd1 = kg1 * d;
+        let kd2 = kg2 * d;
+        let q11 = (lm * c.q11 + (1.0 - lm) * kd1 * kd1).max(self.q11_floor);
+        let q12 = lm * c.q12 + (1.0 - lm) * kd1 * kd2;
+        let q22 = (lm * c.q22 + (1.0 - lm) * kd2 * kd2).max(self.q22_floor);
+
+        if w_post.is_finite() && x2_post.is_finite() && p11.is_finite() && p22.is_finite() {
+            self.omega[j] = w_post;
+            self.x2[j] = x2_post;
+            self.cov[j] = MotorCov {
+                p11,
+                p12,
+                p22,
+                q11,
+                q12,
+                q22,
+                r,
+            };
+        }
+        if current.is_finite() {
+            self.current_prev[j] = current;
+        }
+    }
+
+    /// Wind-up guard on N: a diagonal entry above `rls_n_max` is brought back to
+    /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
+    /// symmetric positive definite and only touches that rotor's row and column.
+    /// A non-positive or non-finite diagonal (never seen; a numerical safety
+    /// net) resets N to n0 I.
+    fn guard_n(&mut self) {
+        let n = self.rotor_count();
+        for j in 0..n {
+            let njj = self.n_mat[j * n + j];
+            if !(njj > 0.0 && njj.is_finite()) {
+                self.n_mat.fill(0.0);
+                for k in 0..n {
+                    self.n_mat[k * n + k] = self.rls_n0;
+                }
+                self.n_diagonal = true;
+                return;
+            }
+        }
+        for j in 0..n {
+            let njj = self.n_mat[j * n + j];
+            if njj > self.rls_n_max {
+                let s = (self.rls_n_max / njj).sqrt();
+                for k in 0..n {
+                    self.n_mat[j * n + k] *= s; // column j
+                    self.n_mat[k * n + j] *= s; // row j (N_jj gets s²)
+                }
+                self.n_mat[j * n + j] = self.rls_n_max;
+            }
+        }
+    }
+}
+
+/// Median of `x` (mean of the two middle values for an even count), using
+/// `buf` (same length) as scratch.
+fn median(x: &[f64], buf: &mut [f64]) -> f64 {
+    buf.copy_from_slice(x);
+    let n = buf.len();
+    let mid = n / 2;
+    let (lower, upper, _) = buf.select_nth_unstable_by(mid, f64::total_cmp);
+    let upper = *upper;
+    if n % 2 == 1 {
+        upper
+    } else {
+        let lower_max = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower_max + upper)
+    }
+}
+
+/// N ← N/λ: the forgetting of eq. 54, once per step.
+fn rls_forget(n_mat: &mut [f64], lambda: f64) {
+    let inv = 1.0 / lambda;
+    for v in n_mat {
+        *v *= inv;
+    }
+}
+
+/// One dense row φᵀ α = y of the RLS (unit weight). `n_mat` is column-major
+/// (dim = `alpha.len()`), and only its upper triangle (row ≤ column) is read
+/// and written: N is symmetric, so this halves the work, and [`mirror_upper`]
+/// restores the lower triangle once per step (N stays exactly symmetric).
+/// `h` is scratch.
+fn rls_dense_row(n_mat: &mut [f64], alpha: &mut [f64], phi: &[f64], y: f64, h: &mut [f64]) {
+    let n = alpha.len();
+    // h = P φ from the upper triangle: column b holds P[0..=b, b].
+    h.fill(0.0);
+    for b in 0..n {
+        let col = &n_mat[b * n..b * n + b + 1];
+        let pb = phi[b];
+        for (ha, &pa) in h[..=b].iter_mut().zip(col) {
+            *ha += pa * pb; // P[a, b] φ_b, a ≤ b
+        }
+        h[b] += dot(&col[..b], &phi[..b]); // P[b, a] φ_a = P[a, b] φ_a, a < b
+    }
+    let s = 1.0 + dot(phi, h);
+    let e = y - dot(phi, alpha);
+    let inv_s = 1.0 / s;
+    let ge = e * inv_s;
+    for (a, &ha) in alpha.iter_mut().zip(h.iter()) {
+        *a += ha * ge;
+    }
+    // P ← P − h hᵀ / s (upper triangle).
+    for b in 0..n {
+        let hb = h[b] * inv_s;
+        let col = &mut n_mat[b * n..b * n + b + 1];
+        for (pa, &ha) in col.iter_mut().zip(&h[..=b]) {
+            *pa -= ha * hb;
+        }
+    }
+}
+
+/// One motor row c α_j = y (φ = c e_j) of the RLS, on the upper triangle of
+/// `n_mat` like [`rls_dense_row`]; `col` is scratch. When `diagonal`, N is
+/// known to be diagonal and only N_jj changes.
+fn rls_unit_row(
+    n_mat: &mut [f64],
+    alpha: &mut [f64],
+    j: usize,
+    c: f64,
+    y: f64,
+    col: &mut [f64],
+    diagonal: bool,
+) {
+    let n = alpha.len();
+    let njj = n_mat[j * n + j];
+    let s = 1.0 + c * c * njj;
+    let e = y - c * alpha[j];
+    if diagonal {
+        alpha[j] += c * njj * e / s;
+        n_mat[j * n + j] = njj / s; // N_jj − c² N_jj²/s, without the cancellation
+        return;
+    }
+    // Column j = P e_j: P[a, j] from column j for a ≤ j, from row j beyond.
+    col[..=j].copy_from_slice(&n_mat[j * n..j * n + j + 1]);
+    for a in j + 1..n {
+        col[a] = n_mat[a * n + j];
+    }
+    let ge = c * e / s;
+    for (a, &ca) in alpha.iter_mut().zip(col.iter()) {
+        *a += ca * ge;
+    }
+    // P ← P − c² col colᵀ / s (upper triangle).
+    let k = c * c / s;
+    for b in 0..n {
+        let kb = k * col[b];
+        if kb != 0.0 {
+            let pcol = &mut n_mat[b * n..b * n + b + 1];
+            for (pa, &ca) in pcol.iter_mut().zip(&col[..=b]) {
+                *pa -= ca * kb;
+            }
+        }
+    }
+}
+
+/// Copies the upper triangle of the column-major `n_mat` onto the lower one.
+fn mirror_upper(n_mat: &mut [f64], n: usize) {
+    for b in 0..n {
+        for a in 0..b {
+            n_mat[a * n + b] = n_mat[b * n + a];
+        }
+    }
+}
+
+/// a · b, with four partial sums so the compiler can vectorise it.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::StandardNormal;
+
+    const D_S: f64 = 3.336e-4; // N m s², DESIGN.md §2
+    const B_S: f64 = 5.957e-3; // N s²
+    const HOVER_THRUST: f64 = 245.2; // N per rotor
+    const DT: f64 = 0.01; // FDD period, s
+    const SUB: usize = 10; // 1 ms RK4 substeps per FDD sample
+    const SIGMA_W: f64 = 0.5; // rad/s
+    const SIGMA_I: f64 = 0.2; // A
+
+    fn rk4_motor(p: &MotorParams, omega: f64, throttle: f64, x2: f64, h: f64) -> f64 {
+        let f = |w: f64| {
+            crate::motor::omega_dot(p, crate::motor::current(p, throttle, w), w, x2 * w * w)
+        };
+        let k1 = f(omega);
+        let k2 = f(omega + 0.5 * h * k1);
+        let k3 = f(omega + 0.5 * h * k2);
+        let k4 = f(omega + h * k3);
+        omega + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    }
+
+    /// Synthetic motors: true speed, throttle schedule and drag. Throttle is held
+    /// over each 10 ms sample (ZOH); the current is measured, like the plant's
+    /// `measure`, with the throttle applied over the last interval at ω(t_k).
+    struct Bench {
+        p: MotorParams,
+        omega: Vec<f64>,
+        throttle: Vec<f64>,
+        sigma_hover: Vec<f64>,
+        phase: Vec<f64>,
+    }
+
+    impl Bench {
+        fn new(drags: &[f64]) -> Self {
+            let p = MotorParams::default();
+            let sigma_hover: Vec<f64> = drags
+                .iter()
+                .map(|&d| crate::motor::throttle_for_thrust(&p, HOVER_THRUST, B_S, d))
+                .collect();
+            let omega = vec![(HOVER_THRUST / B_S).sqrt(); drags.len()];
+            let phase = (0..drags.len()).map(|j| 0.7 * j as f64).collect();
+            Self {
+                p,
+                omega,
+                throttle: sigma_hover.clone(),
+                sigma_hover,
+                phase,
+            }
+        }
+
+        /// Gently varying throttle: ±3 % of full scale, periods 3 s and 1.1 s.
+        fn set_throttle(&mut self, t: f64) {
+            use std::f64::consts::TAU;
+            for j in 0..self.omega.len() {
+                let ph = self.phase[j];
+                self.throttle[j] = self.sigma_hover[j]
+                    + 0.02 * (TAU * t / 3.0 + ph).sin()
+                    + 0.01 * (TAU * t / 1.1 + 2.0 * ph).sin();
+            }
+        }
+
+        /// Advances one FDD period with the true drags `x2`.
+        fn advance(&mut self, x2: &[f64]) {
+            for ((w, &sigma), &x2) in self.omega.iter_mut().zip(&self.throttle).zip(x2) {
+                for _ in 0..SUB {
+                    *w = rk4_motor(&self.p, *w, sigma, x2, DT / SUB as f64);
+                }
+            }
+        }
+
+        fn measure(&self, rng: &mut ChaCha8Rng, w: &mut [f64], i: &mut [f64]) {
+            for j in 0..self.omega.len() {
+                let cur = crate::motor::current(&self.p, self.throttle[j], self.omega[j]);
+                w[j] = self.omega[j] + SIGMA_W * rng.sample::<f64, _>(StandardNormal);
+                i[j] = cur + SIGMA_I * rng.sample::<f64, _>(StandardNormal);
+            }
+        }
+    }
+
+    #[test]
+    fn aekf_tracks_a_drag_step() {
+        // One motor, x2 = d then 0.5 d from t = 5 s; noise on. Claim: within 5 % of
+        // the truth over the whole last second (t ∈ [9, 10] s), i.e. within 4–5 s of
+        // the step, and also before the step (t ∈ [4, 5] s). Five seeds.
+        let mut worst_pre: f64 = 0.0;
+        let mut worst_post: f64 = 0.0;
+        let mut settle: f64 = 0.0;
+        for seed in 0..5 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut bench = Bench::new(&[D_S]);
+            let (mut w, mut i) = ([0.0], [0.0]);
+            bench.measure(&mut rng, &mut w, &mut i);
+            let mut fdd = Fdd::new(&FddConfig::default(), &bench.p, 1, D_S, &w).unwrap();
+            let mut last_out = 0.0; // last time the estimate was outside 5 % after the step
+            for k in 1..=1000 {
+                let t_prev = (k - 1) as f64 * DT;
+                bench.set_throttle(t_prev);
+                let x2 = if t_prev < 5.0 { D_S } else { 0.5 * D_S };
+                bench.advance(&[x2]);
+                let t = k as f64 * DT;
+                bench.measure(&mut rng, &mut w, &mut i);
+                fdd.update(&FddInputs {
+                    dt_s: DT,
+                    rotor_speed_rad_s: &w,
+                    current_a: &i,
+                    attitude_rows: None,
+                });
+                let err = (fdd.drag_estimates()[0] / x2 - 1.0).abs();
+                if (4.0..=5.0).contains(&t) {
+                    worst_pre = worst_pre.max(err);
+                }
+                if t >= 9.0 - 1e-9 {
+                    worst_post = worst_post.max(err);
+                }
+                if t > 5.0 && err > 0.05 {
+                    last_out = t;
+                }
+                // the median of one rotor is that rotor
+                assert_eq!(fdd.median_drag(), fdd.drag_estimates()[0]);
+            }
+            settle = settle.max(last_out - 5.0);
+        }
+        eprintln!(
+            "aekf step: worst rel err before step {worst_pre:.4}, in last second {worst_post:.4}, \
+             settle to 5 % {settle:.2} s"
+        );
+        assert!(worst_pre < 0.05, "before step {worst_pre}");
+        assert!(worst_post < 0.05, "after step {worst_post}");
+        assert!(settle < 5.0, "settle {settle}");
+    }
+
+    /// Synthetic attitude rows consistent with α: Φ_att of magnitude ~1 (roll,
+    /// pitch from the rotor azimuths, yaw from the spin directions, altitude
+    /// −f/m), ȳ_att = Φ_att α + noise.
+    fn attitude_regressor(n: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(4, n, |i, j| {
+            let beta = std::f64::consts::TAU * j as f64 / n as f64 + 0.26;
+            match i {
+                0 => -1.15 * beta.sin(),
+                1 => 1.15 * beta.cos(),
+                2 => {
+                    if j % 2 == 0 {
+                        -0.02
+                    } else {
+                        0.02
+                    }
+                }
+                _ => -0.545,
+            }
+        })
+    }
+
+    #[test]
+    fn rotors_with_faults_are_diagnosed() {
+        // 18 rotors, healthy drags d_j = d_s (1 + 0.03 u_j), u_j spread over [−1, 1];
+        // rotor 3 (index 2) fails to α = 0 at 10 s, rotor 10 (index 9) to α = 0.5 at
+        // 20 s; run to 30 s with attitude rows (noise 0.05 rad/s²) and without.
+        // Claims: d̄ within 2 % of the median of the true healthy drags for t ≥ 1 s;
+        // faulted α̂ within 0.2 of α from 5 s after its fault on; every rotor while
+        // healthy ≥ 0.8 except in the 2 s after a fault. Three seeds each.
+        let n = 18;
+        let drags: Vec<f64> = (0..n)
+            .map(|j| D_S * (1.0 + 0.03 * (2.0 * j as f64 / (n - 1) as f64 - 1.0)))
+            .collect();
+        let faults = [(2usize, 10.0, 0.0), (9usize, 20.0, 0.5)];
+        let mut healthy_sorted: Vec<f64> = (0..n)
+            .filter(|j| faults.iter().all(|f| f.0 != *j))
+            .map(|j| drags[j])
+            .collect();
+        healthy_sorted.sort_by(f64::total_cmp);
+        let healthy_median = 0.5 * (healthy_sorted[7] + healthy_sorted[8]);
+        let phi_att = attitude_regressor(n);
+
+        let mut worst_median: f64 = 0.0;
+        let mut worst_fault: f64 = 0.0;
+        let mut min_healthy: f64 = 1.0;
+        let mut detect = [0.0f64; 2]; // last time out of the 0.2 band after each fault
+        for with_att in [false, true] {
+            for seed in 0..3 {
+                let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+                let mut bench = Bench::new(&drags);
+                let mut w = vec![0.0; n];
+                let mut i = vec![0.0; n];
+                bench.measure(&mut rng, &mut w, &mut i);
+                let mut fdd = Fdd::new(&FddConfig::default(), &bench.p, n, D_S, &w).unwrap();
+                let mut alpha_true = vec![1.0; n];
+                let mut x2 = drags.clone();
+                for k in 1..=3000 {
+                    let t_prev = (k - 1) as f64 * DT;
+                    for &(j, tf, a) in &faults {
+                        if t_prev >= tf {
+                            alpha_true[j] = a;
+                        }
+                    }
+                    for j in 0..n {
+                        x2[j] = alpha_true[j] * drags[j];
+                    }
+                    bench.set_throttle(t_prev);
+                    bench.advance(&x2);
+                    let t = k as f64 * DT;
+                    bench.measure(&mut rng, &mut w, &mut i);
+                    let target = Vector4::from_fn(|r, _| {
+                        (0..n).map(|j| phi_att[(r, j)] * alpha_true[j]).sum::<f64>()
+                            + 0.05 * rng.sample::<f64, _>(StandardNormal)
+                    });
+                    let att = AttitudeRows {
+                        regressor: &phi_att,
+                        target,
+                    };
+                    fdd.update(&FddInputs {
+                        dt_s: DT,
+                        rotor_speed_rad_s: &w,
+                        current_a: &i,
+                        attitude_rows: if with_att { Some(att) } else { None },
+                    });
+                    let ah = fdd.alpha_hat();
+                    assert!(ah.iter().all(|a| (0.0..=1.0).contains(a)));
+                    if t >= 1.0 {
+                        worst_median =
+                            worst_median.max((fdd.median_drag() / healthy_median - 1.0).abs());
+                    }
+                    let after_fault = faults.iter().any(|f| t >= f.1 && t < f.1 + 2.0);
+                    for (j, &aj) in ah.iter().enumerate() {
+                        let faulted = faults.iter().find(|f| f.0 == j && t >= f.1);
+                        match faulted {
+                            Some(&(_, tf, a)) => {
+                                let err = (aj - a).abs();
+                                if t >= tf + 5.0 {
+                                    worst_fault = worst_fault.max(err);
+                                }
+                                let slot = if j == faults[0].0 { 0 } else { 1 };
+                                if err > 0.2 {
+                                    detect[slot] = detect[slot].max(t - tf);
+                                }
+                            }
+                            None => {
+                                if !after_fault {
+                                    min_healthy = min_healthy.min(aj);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "faults: worst |d̄/healthy median − 1| {worst_median:.4}; worst faulted |α̂ − α| \
+             from +5 s {worst_fault:.3}; into the 0.2 band after {:.2} s (α=0), {:.2} s (α=0.5); \
+             min healthy α̂ {min_healthy:.3}",
+            detect[0], detect[1]
+        );
+        assert!(worst_median < 0.02, "median {worst_median}");
+        assert!(worst_fault < 0.2, "fault {worst_fault}");
+        assert!(detect[0] < 5.0 && detect[1] < 5.0, "{detect:?}");
+        assert!(min_healthy >= 0.8, "healthy {min_healthy}");
+    }
+
+    /// Batch eqs. (54) then (53) with M = Φᵀ (DESIGN.md §3.8).
+    fn batch_rls(
+        n_prev: &DMatrix<f64>,
+        alpha_prev: &nalgebra::DVector<f64>,
+        phi: &DMatrix<f64>,
+        y: &nalgebra::DVector<f64>,
+        lambda: f64,
+    ) -> (DMatrix<f64>, nalgebra::DVector<f64>) {
+        let m = phi.transpose();
+        let rows = phi.nrows();
+        let inner = DMatrix::<f64>::identity(rows, rows) * lambda + m.transpose() * n_prev * &m;
+        let inv = inner.try_inverse().unwrap();
+        let n_new = n_prev / lambda - (n_prev / lambda) * &m * inv * m.transpose() * n_prev;
+        let alpha = alpha_prev + &n_new * &m * (y - m.transpose() * alpha_prev);
+        (n_new, alpha)
+    }
+
+    /// One step of the sequential RLS core exactly as `update` runs it (forget,
+    /// 4 dense rows, N unit rows, mirror), without clamp or guard.
+    #[allow(clippy::too_many_arguments)]
+    fn sequential_rls(
+        n_mat: &mut [f64],
+        alpha: &mut [f64],
+        phi_att: &DMatrix<f64>,
+        y_att: &[f64],
+        c: &[f64],
+        y_m: &[f64],
+        lambda: f64,
+        diagonal: bool,
+    ) {
+        let n = alpha.len();
+        let mut col = vec![0.0; n];
+        let mut phi = vec![0.0; n];
+        rls_forget(n_mat, lambda);
+        for r in 0..phi_att.nrows() {
+            for j in 0..n {
+                phi[j] = phi_att[(r, j)];
+            }
+            rls_dense_row(n_mat, alpha, &phi, y_att[r], &mut col);
+        }
+        for j in 0..n {
+            rls_unit_row(n_mat, alpha, j, c[j], y_m[j], &mut col, diagonal);
+        }
+        mirror_upper(n_mat, n);
+    }
+
+    #[test]
+    fn sequential_rls_equals_batch() {
+        // N = 3, Φ = [dense 4×3; diag(c)], random N(k−1) SPD (dense), α, ȳ; ten
+        // chained steps; then motor rows only from a diagonal N (fast path).
+        // Claim: N and α̂ agree with eqs. (53)–(54) to 1e-10 (relative to their size).
+        let n = 3;
+        let lambda = 0.985;
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut g = || rng.gen_range(-1.0..1.0);
+        let a0 = DMatrix::from_fn(n, n, |_, _| g());
+        let mut n_b = &a0 * a0.transpose() + DMatrix::identity(n, n) * 0.5;
+        let mut al_b = nalgebra::DVector::from_fn(n, |_, _| 0.5 + 0.5 * g());
+        let mut n_s: Vec<f64> = n_b.as_slice().to_vec();
+        let mut al_s: Vec<f64> = al_b.as_slice().to_vec();
+        let mut worst: f64 = 0.0;
+        for _ in 0..10 {
+            let phi_att = DMatrix::from_fn(4, n, |_, _| 2.0 * g());
+            let c: Vec<f64> = (0..n).map(|_| 1.5 + g()).collect();
+            let y_att: Vec<f64> = (0..4).map(|_| g()).collect();
+            let y_m: Vec<f64> = (0..n).map(|_| g()).collect();
+            let mut phi = DMatrix::zeros(4 + n, n);
+            phi.rows_mut(0, 4).copy_from(&phi_att);
+            for j in 0..n {
+                phi[(4 + j, j)] = c[j];
+            }
+            let y = nalgebra::DVector::from_iterator(4 + n, y_att.iter().chain(&y_m).copied());
+            (n_b, al_b) = batch_rls(&n_b, &al_b, &phi, &y, lambda);
+            sequential_rls(
+                &mut n_s, &mut al_s, &phi_att, &y_att, &c, &y_m, lambda, false,
+            );
+            let dn = (DMatrix::from_column_slice(n, n, &n_s) - &n_b).amax() / n_b.amax();
+            let da =
+                (nalgebra::DVector::from_column_slice(&al_s) - &al_b).amax() / al_b.amax().max(1.0);
+            worst = worst.max(dn).max(da);
+        }
+        // Motor rows only, diagonal N: the O(1) path.
+        let mut n_b = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![0.7, 1.3, 0.2]));
+        let mut al_b = nalgebra::DVector::from_vec(vec![0.9, 0.4, 1.0]);
+        let mut n_s: Vec<f64> = n_b.as_slice().to_vec();
+        let mut al_s: Vec<f64> = al_b.as_slice().to_vec();
+        let empty = DMatrix::zeros(0, n);
+        for _ in 0..10 {
+            let c: Vec<f64> = (0..n).map(|_| 2.0 * g()).collect();
+            let y_m: Vec<f64> = (0..n).map(|_| g()).collect();
+            let phi = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&c));
+            let y = nalgebra::DVector::from_column_slice(&y_m);
+            (n_b, al_b) = batch_rls(&n_b, &al_b, &phi, &y, lambda);
+            sequential_rls(&mut n_s, &mut al_s, &empty, &[], &c, &y_m, lambda, true);
+            let dn = (DMatrix::from_column_slice(n, n, &n_s) - &n_b).amax() / n_b.amax();
+            let da =
+                (nalgebra::DVector::from_column_slice(&al_s) - &al_b).amax() / al_b.amax().max(1.0);
+            worst = worst.max(dn).max(da);
+        }
+        eprintln!("rls: worst relative difference sequential vs batch {worst:.2e}");
+        assert!(worst < 1e-10, "{worst}");
+    }
+
+    #[test]
+    fn update_runs_the_batch_rls() {
+        // Through the public path, N = 3 with attitude rows: one step from α̂ = 1,
+        // N(0) = n0 I must equal clamp(batch (53)–(54)) on the rows rebuilt from the
+        // aEKF outputs (ω̂⁺, x̂2, d̄) to 1e-10.
+        let n = 3;
+        let p = MotorParams::default();
+        let cfg = FddConfig {
+            rls_n0: 0.3,
+            ..FddConfig::default()
+        };
+        let w0 = [200.0, 203.0, 206.0];
+        let mut fdd = Fdd::new(&cfg, &p, n, D_S, &w0).unwrap();
+        let phi_att = DMatrix::from_row_slice(
+            4,
+            n,
+            &[
+                0.3, -0.2, 0.5, 0.1, 0.4, -0.3, 0.02, -0.02, 0.02, -0.5, -0.5, -0.5,
+            ],
+        );
+        let target = Vector4::new(0.1, 0.1, 0.0, -1.2);
+        fdd.update(&FddInputs {
+            dt_s: DT,
+            rotor_speed_rad_s: &[201.0, 202.0, 207.0],
+            current_a: &[62.0, 50.0, 70.0],
+            attitude_rows: Some(AttitudeRows {
+                regressor: &phi_att,
+                target,
+            }),
+        });
+        let k2 = 1.0 / p.rotor_inertia_kg_m2;
+        let (w, x2, db) = (
+            fdd.speed_estimates(),
+            fdd.drag_estimates(),
+            fdd.median_drag(),
+        );
+        let mut phi = DMatrix::zeros(4 + n, n);
+        phi.rows_mut(0, 4).copy_from(&phi_att);
+        let mut y = nalgebra::DVector::zeros(4 + n);
+        y.rows_mut(0, 4).copy_from(&target);
+        for j in 0..n {
+            phi[(4 + j, j)] = -k2 * db * w[j] * w[j];
+            y[4 + j] = -k2 * x2[j] * w[j] * w[j];
+        }
+        let n0 = DMatrix::identity(n, n) * cfg.rls_n0;
+        let (n_b, al_b) = batch_rls(
+            &n0,
+            &nalgebra::DVector::from_element(n, 1.0),
+            &phi,
+            &y,
+            cfg.lambda_f,
+        );
+        let dn = (DMatrix::from_column_slice(n, n, &fdd.n_mat) - &n_b).amax() / n_b.amax();
+        let da = fdd
+            .alpha_hat()
+            .iter()
+            .zip(al_b.iter())
+            .map(|(a, b)| (a - b.clamp(0.0, 1.0)).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "update vs batch: dN {dn:.2e}, dα {da:.2e}; α̂ {:?}",
+            fdd.alpha_hat()
+        );
+        assert!(dn < 1e-10 && da < 1e-10, "{dn} {da}");
+        // the three rotors' drags differ, so the α̂ are not all 1: a real comparison
+        assert!(fdd.alpha_hat().iter().any(|&a| a < 0.999));
+    }
+
+    #[test]
+    fn windup_guard_bounds_n_for_a_stopped_rotor() {
+        // Rotor 2 stopped: ω = 0 zeroes its motor row and u_c = 0 its attitude
+        // column, so nothing informs α_2. Under λ_f = 0.985 its N_jj would grow by
+        // 1/λ_f per step, from n0 = 1e-7 to ≈ 0.37 in 10 s (and overflow within a
+        // flight). Claims, after 10 s with attitude rows on every other step (N
+        // dense): N_22 = rls_n_max (1e-3), N exactly symmetric and positive
+        // definite, the spinning rotors' N_jj unaffected (< 1e-6, their steady
+        // ≈ 1.6e-7), and α̂_2 still 1 (no information, no change).
+        let p = MotorParams::default();
+        let n = 3;
+        let cfg = FddConfig::default();
+        let w = [203.0, 0.0, 203.0];
+        let i0 = (p.damping_nm_s * 203.0 + D_S * 203.0 * 203.0) / p.kt_nm_per_a;
+        let cur = [i0, 0.0, i0];
+        let mut fdd = Fdd::new(&cfg, &p, n, D_S, &w).unwrap();
+        let mut phi_att = attitude_regressor(n);
+        phi_att.column_mut(1).fill(0.0);
+        let y = &phi_att * nalgebra::DVector::from_element(n, 1.0);
+        for k in 0..1000 {
+            let att = AttitudeRows {
+                regressor: &phi_att,
+                target: Vector4::from_iterator(y.iter().copied()),
+            };
+            fdd.update(&FddInputs {
+                dt_s: DT,
+                rotor_speed_rad_s: &w,
+                current_a: &cur,
+                attitude_rows: if k % 2 == 0 { Some(att) } else { None },
+            });
+        }
+        let nm = DMatrix::from_column_slice(n, n, &fdd.n_mat);
+        eprintln!(
+            "windup: N diag {:?}, α̂ {:?}",
+            nm.diagonal().as_slice(),
+            fdd.alpha_hat()
+        );
+        assert!(!fdd.n_diagonal);
+        assert!((nm[(1, 1)] / cfg.rls_n_max - 1.0).abs() < 1e-12);
+        assert!(nm[(0, 0)] < 1e-6 && nm[(2, 2)] < 1e-6);
+        assert!((&nm - nm.transpose()).amax() == 0.0);
+        assert!(nm.cholesky().is_some(), "N positive definite");
+        assert_eq!(fdd.alpha_hat()[1], 1.0);
+    }
+
+    #[test]
+    fn validate_names_the_field() {
+        assert_eq!(FddConfig::default().validate(), Ok(()));
+        let bad = |c: FddConfig| c.validate().unwrap_err().field;
+        assert_eq!(
+            bad(FddConfig {
+                lambda_m: 0.0,
+                ..Default::default()
+            }),
+            "lambda_m"
+        );
+        assert_eq!(
+            bad(FddConfig {
+                lambda_m: 1.2,
+                ..Default::default()
+            }),
+            "lambda_m"
+        );
+        assert_eq!(
+            bad(FddConfig {
+                lambda_f: f64::NAN,
+                ..Default::default()
+            }),
+            "lambda_f"
+        );
+        assert_eq!(
+            bad(FddConfig {
+                r_floor_speed_rad_s: 0.0,
+                ..Default::default()
+            }),
+            "r_floor_speed_rad_s"
+        );
+        assert_eq!(
+            bad(FddConfig {
+                q_floor_drag_rel: -1e-3,
+                ..Default::default()
+            }),
+            "q_floor_drag_rel"
+        );
+        assert_eq!(
+            bad(FddConfig {
+                rls_n_max: 0.0,
+                ..Default::default()
+            }),
+            "rls_n_max"
+        );
+        // λ = 1 (no forgetting) is allowed.
+        assert!(FddConfig {
+            lambda_m: 1.0,
+            lambda_f: 1.0,
+            ..Default::default()
+        }
+        .validate()
+        .is_ok());
+        let p = MotorParams::default();
+        let e = Fdd::new(&FddConfig::default(), &p, 2, D_S, &[200.0]).unwrap_err();
+        assert_eq!(e.field, "omega_init");
+        let e = Fdd::new(&FddConfig::default(), &p, 1, 0.0, &[200.0]).unwrap_err();
+        assert_eq!(e.field, "drag_init");
+        // serde: defaults fill the gaps, unknown fields are refused.
+        let c: FddConfig = toml::from_str("lambda_m = 0.9").unwrap();
+        assert_eq!(
+            c,
+            FddConfig {
+                lambda_m: 0.9,
+                ..Default::default()
+            }
+        );
+        assert!(toml::from_str::<FddConfig>("lambda = 0.9").is_err());
+    }
+
+    #[test]
+    #[ignore = "timing; run with --ignored --nocapture"]
+    fn update_cost_18_rotors() {
+        let n = 18;
+        let p = MotorParams::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut fdd = Fdd::new(&FddConfig::default(), &p, n, D_S, &vec![203.0; n]).unwrap();
+        let phi_att = attitude_regressor(n);
+        let steps = 20_000;
+        let w: Vec<Vec<f64>> = (0..64)
+            .map(|_| {
+                (0..n)
+                    .map(|_| 203.0 + 0.5 * rng.sample::<f64, _>(StandardNormal))
+                    .collect()
+            })
+            .collect();
+        let i: Vec<Vec<f64>> = (0..64)
+            .map(|_| {
+                (0..n)
+                    .map(|_| 62.0 + 0.2 * rng.sample::<f64, _>(StandardNormal))
+                    .collect()
+            })
+            .collect();
+        // Motor rows only from a fresh filter (N diagonal: the O(1) path), then with
+        // attitude rows (N dense). Best of five repetitions (the machine is shared).
+        for with_att in [false, true] {
+            let mut best = f64::INFINITY;
+            for _ in 0..5 {
+                let t0 = std::time::Instant::now();
+                for k in 0..steps {
+                    let att = AttitudeRows {
+                        regressor: &phi_att,
+                        target: Vector4::new(0.0, 0.0, 0.0, -9.8),
+                    };
+                    fdd.update(&FddInputs {
+                        dt_s: DT,
+                        rotor_speed_rad_s: &w[k % 64],
+                        current_a: &i[k % 64],
+                        attitude_rows: if with_att { Some(att) } else { None },
+                    });
+                }
+                best = best.min(t0.elapsed().as_secs_f64() / steps as f64 * 1e6);
+            }
+            eprintln!("update, 18 rotors, attitude rows {with_att}: {best:.2} µs");
+            std::hint::black_box(fdd.alpha_hat());
+        }
+    }
+}

@@ -1,0 +1,14 @@
+//! The paper's flight control system (§3): reference trajectory, CANCDO inner
+//! loop, ESO-PD outer loop, control allocation, two-stage FDD and the adaptive
+//! CBF safety filter, composed into a closed loop. Pure, like the physics.
+
+pub mod allocation;
+pub mod cancdo;
+pub mod closed_loop;
+pub mod fdd;
+pub mod outer;
+pub mod report;
+pub mod safety;
+pub mod scenario;
+pub mod timeseries;
+pub mod trajectory;

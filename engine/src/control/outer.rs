@@ -1,0 +1,319 @@
+//! Outer loop (paper §3.5): PD on horizontal position with an extended state
+//! observer (eqs. 66–68), the attitude commands of eq. 69 with saturation, and
+//! the second-order attitude command filter (Table 1's ζ, ω_n, DESIGN.md §3.9).
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::config_error::{positive, ConfigError};
+
+/// Outer-loop law: Table 3's two variants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OuterLaw {
+    /// PD with the ESO's disturbance estimate (eq. 68).
+    EsoPd,
+    /// Plain PD on measured position and velocity (Table 3's baseline).
+    Pd,
+}
+
+/// Outer-loop gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OuterLoopGains {
+    /// K_Px = K_Py (eq. 68). Table 1: 0.2.
+    pub kp: [f64; 2],
+    /// K_Dx = K_Dy (eq. 68). Table 1: 0.45.
+    pub kd: [f64; 2],
+    /// ESO bandwidth ω_o \[rad/s\]: λ2 = ω_o on the position error (67a), and
+    /// λ1 = 2ω_o, λ0 = ω_o² on the velocity error (67b–c, DESIGN.md §3.9), a
+    /// double pole at −ω_o. Table 1 is silent (ours).
+    pub eso_bandwidth_rad_s: f64,
+    /// Command filter damping ζ (Table 1: 0.6).
+    pub filter_zeta: f64,
+    /// Command filter natural frequency ω_n \[rad/s\] (Table 1: 8).
+    pub filter_omega_n: f64,
+    /// Saturation of φ_d and θ_d after eq. 69 \[deg\] (ours).
+    pub max_tilt_deg: f64,
+}
+
+impl Default for OuterLoopGains {
+    fn default() -> Self {
+        Self {
+            kp: [0.2, 0.2],
+            kd: [0.45, 0.45],
+            eso_bandwidth_rad_s: 1.0,
+            filter_zeta: 0.6,
+            filter_omega_n: 8.0,
+            max_tilt_deg: 30.0,
+        }
+    }
+}
+
+impl OuterLoopGains {
+    /// Checks every gain.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for i in 0..2 {
+            positive(&format!("kp[{i}]"), self.kp[i])?;
+            positive(&format!("kd[{i}]"), self.kd[i])?;
+        }
+        positive("eso_bandwidth_rad_s", self.eso_bandwidth_rad_s)?;
+        positive("filter_zeta", self.filter_zeta)?;
+        positive("filter_omega_n", self.filter_omega_n)?;
+        positive("max_tilt_deg", self.max_tilt_deg)?;
+        if self.max_tilt_deg >= 90.0 {
+            return Err(ConfigError::new("max_tilt_deg", "must be below 90"));
+        }
+        Ok(())
+    }
+}
+
+/// Linear ESO on one horizontal axis pair (eq. 67, DESIGN.md §3.9).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eso {
+    /// ĥ1: position estimate \[m\].
+    pub h1: Vector2<f64>,
+    /// ĥ2: velocity estimate \[m/s\].
+    pub h2: Vector2<f64>,
+    /// ĥ3: disturbance estimate \[m/s²\].
+    pub h3: Vector2<f64>,
+    omega: f64,
+}
+
+impl Eso {
+    /// Starts at the measured position and velocity, no disturbance.
+    pub fn new(position: Vector2<f64>, velocity: Vector2<f64>, omega: f64) -> Self {
+        Self {
+            h1: position,
+            h2: velocity,
+            h3: Vector2::zeros(),
+            omega,
+        }
+    }
+
+    /// One Euler step of eq. 67 over `dt`, with the commanded acceleration `u`
+    /// applied and position/velocity measurements.
+    pub fn step(
+        &mut self,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+        u: Vector2<f64>,
+        dt: f64,
+    ) {
+        let w = self.omega;
+        let (l2, l1, l0) = (w, 2.0 * w, w * w);
+        let e_v = velocity - self.h2;
+        let dh1 = self.h2 + l2 * (position - self.h1); // (67a)
+        let dh2 = u + self.h3 + l1 * e_v; // (67b)
+        let dh3 = l0 * e_v; // (67c) driven by the measured velocity error
+        self.h1 += dt * dh1;
+        self.h2 += dt * dh2;
+        self.h3 += dt * dh3;
+    }
+}
+
+/// Second-order command filter ω_n²/(s² + 2ζω_n s + ω_n²) giving a command and
+/// its first two derivatives; integrated exactly for a held input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandFilter {
+    /// Filtered value.
+    pub x: f64,
+    /// Its rate.
+    pub x_dot: f64,
+    zeta: f64,
+    omega_n: f64,
+}
+
+impl CommandFilter {
+    /// At rest at `x0`.
+    pub fn new(x0: f64, zeta: f64, omega_n: f64) -> Self {
+        Self {
+            x: x0,
+            x_dot: 0.0,
+            zeta,
+            omega_n,
+        }
+    }
+
+    /// Acceleration for input `u` at the current state.
+    pub fn x_ddot(&self, u: f64) -> f64 {
+        self.omega_n * self.omega_n * (u - self.x) - 2.0 * self.zeta * self.omega_n * self.x_dot
+    }
+
+    /// Advances over `dt` with `u` held: RK4 in ten substeps (ω_n·dt ≤ 0.01 each),
+    /// accurate to far below sensor noise.
+    pub fn step(&mut self, u: f64, dt: f64) {
+        let h = dt / 10.0;
+        for _ in 0..10 {
+            let f = |x: f64, v: f64| {
+                (
+                    v,
+                    self.omega_n * self.omega_n * (u - x) - 2.0 * self.zeta * self.omega_n * v,
+                )
+            };
+            let (k1x, k1v) = f(self.x, self.x_dot);
+            let (k2x, k2v) = f(self.x + 0.5 * h * k1x, self.x_dot + 0.5 * h * k1v);
+            let (k3x, k3v) = f(self.x + 0.5 * h * k2x, self.x_dot + 0.5 * h * k2v);
+            let (k4x, k4v) = f(self.x + h * k3x, self.x_dot + h * k3v);
+            self.x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+            self.x_dot += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        }
+    }
+}
+
+/// The outer loop of one flight.
+#[derive(Debug, Clone)]
+pub struct OuterLoop {
+    gains: OuterLoopGains,
+    law: OuterLaw,
+    /// The ESO (also run, and logged, under plain PD; only its use differs).
+    pub eso: Eso,
+    /// Last commanded acceleration u_xy \[m/s²\].
+    pub u_xy: Vector2<f64>,
+    /// Last unsaturated-then-saturated attitude command (φ_d,c, θ_d,c) \[rad\].
+    pub attitude_command: Vector2<f64>,
+}
+
+impl OuterLoop {
+    /// Starts at the measured position and velocity.
+    pub fn new(
+        gains: &OuterLoopGains,
+        law: OuterLaw,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+    ) -> Self {
+        Self {
+            eso: Eso::new(position, velocity, gains.eso_bandwidth_rad_s),
+            gains: gains.clone(),
+            law,
+            u_xy: Vector2::zeros(),
+            attitude_command: Vector2::zeros(),
+        }
+    }
+
+    /// One outer period: ESO update over `dt` with the previous command, then
+    /// eq. 68 and eq. 69 with saturation. `thrust_n` is the current F_T
+    /// (floored at half the weight so eq. 69 stays defined), `mass_kg` nominal.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        position: Vector3<f64>,
+        velocity: Vector3<f64>,
+        ref_position: Vector3<f64>,
+        ref_velocity: Vector3<f64>,
+        ref_acceleration: Vector3<f64>,
+        yaw: f64,
+        thrust_n: f64,
+        mass_kg: f64,
+        gravity_m_s2: f64,
+        dt: f64,
+    ) -> Vector2<f64> {
+        let p = position.xy();
+        let v = velocity.xy();
+        self.eso.step(p, v, self.u_xy, dt);
+        let kp = Vector2::from(self.gains.kp);
+        let kd = Vector2::from(self.gains.kd);
+        let (pos, vel, dist) = match self.law {
+            OuterLaw::EsoPd => (self.eso.h1, self.eso.h2, self.eso.h3),
+            OuterLaw::Pd => (p, v, Vector2::zeros()),
+        };
+        let e = pos - ref_position.xy();
+        let e_dot = vel - ref_velocity.xy();
+        // Eq. 68.
+        let u = ref_acceleration.xy() - kp.component_mul(&e) - kd.component_mul(&e_dot) - dist;
+        self.u_xy = u;
+        // Eq. 69, with F_T floored (ours) and arguments clamped to asin's domain.
+        let f_t = thrust_n.max(0.5 * mass_kg * gravity_m_s2);
+        let (s, c) = yaw.sin_cos();
+        let phi = (-(mass_kg / f_t) * (u.x * s - u.y * c))
+            .clamp(-1.0, 1.0)
+            .asin();
+        let theta = (-(mass_kg * (u.x * c + u.y * s)) / (f_t * phi.cos()))
+            .clamp(-1.0, 1.0)
+            .asin();
+        let max = self.gains.max_tilt_deg.to_radians();
+        self.attitude_command = Vector2::new(phi.clamp(-max, max), theta.clamp(-max, max));
+        self.attitude_command
+    }
+
+    /// The disturbance estimate Û_h = ĥ3 \[m/s²\] (zero is used under plain PD, but
+    /// the ESO still runs so its estimate can be scored).
+    pub fn disturbance_estimate(&self) -> Vector2<f64> {
+        self.eso.h3
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eso_tracks_a_constant_disturbance() {
+        // A point mass with ẍ = u + d, d = (0.3, −0.5) m/s², driven by u = 0.
+        let d = Vector2::new(0.3, -0.5);
+        let (mut p, mut v) = (Vector2::zeros(), Vector2::zeros());
+        let mut eso = Eso::new(p, v, 1.0);
+        let dt = 0.02;
+        for _ in 0..1000 {
+            eso.step(p, v, Vector2::zeros(), dt);
+            p += dt * v + 0.5 * dt * dt * d;
+            v += dt * d;
+        }
+        // After 20 s (20 time constants of the double pole at −1): ĥ3 = d within 1 %.
+        assert!((eso.h3 - d).norm() < 0.01 * d.norm(), "{}", eso.h3);
+    }
+
+    #[test]
+    fn command_filter_is_second_order_with_table1_damping() {
+        // Step response of ω_n = 8, ζ = 0.6: overshoot e^{−ζπ/√(1−ζ²)} = 9.48 %.
+        let mut f = CommandFilter::new(0.0, 0.6, 8.0);
+        let mut peak: f64 = 0.0;
+        for _ in 0..300 {
+            f.step(1.0, 0.01);
+            peak = peak.max(f.x);
+        }
+        let expected = (-0.6 * std::f64::consts::PI / (1.0f64 - 0.36).sqrt()).exp();
+        assert!((peak - 1.0 - expected).abs() < 1e-4, "{peak}");
+        assert!((f.x - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn eq69_by_hand() {
+        // ψ = 0, hover thrust: accelerate north at 1 m/s² → θ = −asin(1/g), φ = 0.
+        let mut o = OuterLoop::new(
+            &OuterLoopGains::default(),
+            OuterLaw::Pd,
+            Vector2::zeros(),
+            Vector2::zeros(),
+        );
+        let g = 9.80665;
+        let cmd = o.update(
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::new(1.0, 0.0, 0.0),
+            0.0,
+            450.0 * g,
+            450.0,
+            g,
+            0.02,
+        );
+        assert!(cmd.x.abs() < 1e-12);
+        assert!((cmd.y + (1.0 / g).asin()).abs() < 1e-12);
+        // East at ψ = 0 → roll right.
+        let cmd = o.update(
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::new(0.0, 1.0, 0.0),
+            0.0,
+            450.0 * g,
+            450.0,
+            g,
+            0.02,
+        );
+        assert!((cmd.x - (1.0 / g).asin()).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,121 @@
+//! What a flight reports: its outcome and the paper's metrics (eqs. 73–75),
+//! named as the campaign Parquet columns will be.
+
+use serde::{Deserialize, Serialize};
+
+/// How a flight ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlightOutcome {
+    /// Flew the whole scenario.
+    Completed,
+    /// The state became NaN or infinite.
+    Diverged,
+    /// The skids reached the ground.
+    Crashed,
+    /// A limit of the sanity envelope was passed (speed, rate, tilt, distance, altitude).
+    LeftEnvelope,
+}
+
+impl FlightOutcome {
+    /// The snake_case name used in reports and Parquet.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Completed => "completed",
+            Self::Diverged => "diverged",
+            Self::Crashed => "crashed",
+            Self::LeftEnvelope => "left_envelope",
+        }
+    }
+}
+
+/// The metrics of one flight. Integrals are over the time flown (sim_time_s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightReport {
+    /// MAE of x (eq. 73a) \[m\].
+    pub mae_x_m: f64,
+    /// MAE of y \[m\].
+    pub mae_y_m: f64,
+    /// MAE of z \[m\].
+    pub mae_z_m: f64,
+    /// RMSE of the position error (eq. 73b) \[m\].
+    pub rmse_pos_m: f64,
+    /// RRMSE of (φ, θ, ψ) against (φ_d, θ_d, ψ_d) (eq. 73c) \[%\].
+    pub rrmse_att_pct: f64,
+    /// RRMSE of the position against p_d (eq. 73c) \[%\].
+    pub rrmse_pos_pct: f64,
+    /// NMAUEE of the inner loop's Û against the plant's true U (eqs. 73d, 74) \[%\].
+    pub nmauee_inner_pct: f64,
+    /// NMAUEE of the ESO's Û_h against the true horizontal disturbance \[%\].
+    pub nmauee_outer_pct: f64,
+    /// CE of the rotor thrust commands (eq. 75) \[N\].
+    pub control_effort_n: f64,
+    /// Mean |α̂_j − α_j| over the flight and the rotors.
+    pub fdd_mae: f64,
+    /// Worst time from a fault's onset until |α̂_j − α_j| < 0.2 \[s\]; None
+    /// without faults. A fault never detected counts the rest of the flight.
+    pub fdd_detect_s: Option<f64>,
+    /// Faults never detected within 0.2 before the flight ended.
+    pub fdd_undetected: u32,
+    /// Time a healthy rotor was estimated below 0.8, outside the 2 s after any fault \[s\].
+    pub fdd_false_alarm_s: f64,
+    /// Minimum of h1 (cross-track corridor, eq. 60a) \[m²\].
+    pub h1_min: f64,
+    /// Minimum of h2 (altitude ceiling, eq. 60b) \[m\].
+    pub h2_min: f64,
+    /// Minimum of h3 (climb-rate limit, eq. 60c) \[m/s\].
+    pub h3_min: f64,
+    /// Minimum of h4 (descent-rate limit, eq. 60d) \[m/s\].
+    pub h4_min: f64,
+    /// Time with h1 < 0 \[s\].
+    pub h1_violation_s: f64,
+    /// Time with h2 < 0 \[s\].
+    pub h2_violation_s: f64,
+    /// Time with h3 < 0 \[s\].
+    pub h3_violation_s: f64,
+    /// Time with h4 < 0 \[s\].
+    pub h4_violation_s: f64,
+    /// Largest cross-track error ‖P⊥(p − p_d)‖ \[m\].
+    pub max_cross_track_m: f64,
+    /// QPs solved by the safety filter (active steps).
+    pub qp_solves: u64,
+    /// QPs that were infeasible or failed (u_nom applied).
+    pub qp_infeasible: u64,
+    /// How the flight ended.
+    pub outcome: FlightOutcome,
+    /// What ended it, for anything but `completed` (e.g. "tilt 93.1").
+    pub outcome_detail: String,
+    /// Simulated time flown \[s\].
+    pub sim_time_s: f64,
+}
+
+impl FlightReport {
+    /// The metric names in column order (the numeric and count fields).
+    pub const METRICS: [&'static str; 25] = [
+        "mae_x_m",
+        "mae_y_m",
+        "mae_z_m",
+        "rmse_pos_m",
+        "rrmse_att_pct",
+        "rrmse_pos_pct",
+        "nmauee_inner_pct",
+        "nmauee_outer_pct",
+        "control_effort_n",
+        "fdd_mae",
+        "fdd_detect_s",
+        "fdd_undetected",
+        "fdd_false_alarm_s",
+        "h1_min",
+        "h2_min",
+        "h3_min",
+        "h4_min",
+        "h1_violation_s",
+        "h2_violation_s",
+        "h3_violation_s",
+        "h4_violation_s",
+        "max_cross_track_m",
+        "qp_solves",
+        "qp_infeasible",
+        "sim_time_s",
+    ];
+}

@@ -1,0 +1,141 @@
+//! A flight's time series at the inner-loop rate, column-oriented for plotting
+//! and Parquet: states, references, commands, α and α̂ per rotor, the inner
+//! loop's Û and the true U (eq. 74), the ESO's Û_h and the true U_h, and the
+//! barrier values h1…h4. The Û/U columns of row k describe the control
+//! interval that ends at its t_s: the estimate made at its start, and the truth
+//! differenced over it.
+
+use nalgebra::{Vector2, Vector4};
+
+use crate::control::cancdo::InnerReference;
+use crate::control::closed_loop::Truth;
+use crate::control::trajectory::RefSample;
+
+/// Named f64 columns of equal length.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Timeseries {
+    /// Column names (snake_case with units).
+    pub names: Vec<String>,
+    /// One vector per column.
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl Timeseries {
+    /// Empty columns for a vehicle with `rotors` rotors.
+    pub fn new(rotors: usize) -> Self {
+        let mut names: Vec<String> = [
+            "t_s",
+            "x_m",
+            "y_m",
+            "z_m",
+            "x_ref_m",
+            "y_ref_m",
+            "z_ref_m",
+            "vn_m_s",
+            "ve_m_s",
+            "vd_m_s",
+            "vn_ref_m_s",
+            "ve_ref_m_s",
+            "vd_ref_m_s",
+            "phi_rad",
+            "theta_rad",
+            "psi_rad",
+            "phi_ref_rad",
+            "theta_ref_rad",
+            "psi_ref_rad",
+            "ft_cmd_n",
+            "tau_x_cmd_nm",
+            "tau_y_cmd_nm",
+            "tau_z_cmd_nm",
+            "ft_n",
+            "tau_x_nm",
+            "tau_y_nm",
+            "tau_z_nm",
+            "u_hat_phi",
+            "u_hat_theta",
+            "u_hat_psi",
+            "u_hat_z",
+            "u_true_phi",
+            "u_true_theta",
+            "u_true_psi",
+            "u_true_z",
+            "u_hat_x_h",
+            "u_hat_y_h",
+            "u_true_x_h",
+            "u_true_y_h",
+            "h1",
+            "h2",
+            "h3",
+            "h4",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for prefix in ["thrust_cmd_n", "alpha", "alpha_hat"] {
+            for j in 1..=rotors {
+                names.push(format!("{prefix}_{j:02}"));
+            }
+        }
+        let columns = vec![Vec::new(); names.len()];
+        Self { names, columns }
+    }
+
+    /// Rows recorded.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+
+    /// True when no row was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The column called `name`.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.columns[i].as_slice())
+    }
+
+    /// Appends one row (in the order of `names`).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn push(
+        &mut self,
+        t: f64,
+        truth: &Truth,
+        r: &RefSample,
+        x_ref: &InnerReference,
+        v_c: &Vector4<f64>,
+        v: &Vector4<f64>,
+        u: &[f64],
+        alpha: &[f64],
+        alpha_hat: &[f64],
+        inner_uncertainty: [&Vector4<f64>; 2],
+        outer_uncertainty: [&Vector2<f64>; 2],
+        h: &[f64; 4],
+    ) {
+        let mut row = Vec::with_capacity(self.names.len());
+        row.push(t);
+        row.extend(truth.position.iter());
+        row.extend(r.position.iter());
+        row.extend(truth.velocity.iter());
+        row.extend(r.velocity.iter());
+        row.extend(truth.euler.iter());
+        row.extend([x_ref.x[0], x_ref.x[1], x_ref.x[2]]);
+        row.extend(v_c.iter());
+        row.extend(v.iter());
+        row.extend(inner_uncertainty[0].iter());
+        row.extend(inner_uncertainty[1].iter());
+        row.extend(outer_uncertainty[0].iter());
+        row.extend(outer_uncertainty[1].iter());
+        row.extend(h.iter());
+        row.extend(u);
+        row.extend(alpha);
+        row.extend(alpha_hat);
+        debug_assert_eq!(row.len(), self.names.len());
+        for (col, value) in self.columns.iter_mut().zip(row) {
+            col.push(value);
+        }
+    }
+}
