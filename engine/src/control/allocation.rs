@@ -176,7 +176,7 @@ mod tests {
         // A large roll demand pushes some rotors past u_max; the others take up the slack.
         let mut a = allocator();
         let alpha = vec![1.0; 18];
-        let v = Vector4::new(6000.0, 2500.0, 0.0, 0.0);
+        let v = Vector4::new(8000.0, 6000.0, 0.0, 0.0);
         let mut u = vec![0.0; 18];
         let met = a.allocate(&v, &alpha, &mut u);
         assert!(u.iter().all(|&x| (0.0..=589.0 + 1e-9).contains(&x)));

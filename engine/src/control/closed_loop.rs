@@ -173,7 +173,6 @@ impl FlightSetup {
         let mut phi_att = DMatrix::zeros(4, n);
         let mut metrics = Metrics::new(sc, n);
         let mut prev: Option<Previous> = None;
-        let mut thrust_total = self.nominal.mass_kg * self.nominal.gravity_m_s2;
 
         let ticks = (sc.duration_s / inner_dt).round() as u64;
         let mut outcome = StepOutcome::Flying;
@@ -192,7 +191,6 @@ impl FlightSetup {
                     r.velocity,
                     r.acceleration,
                     meas.euler_rad.z,
-                    thrust_total,
                     self.nominal.mass_kg,
                     self.nominal.gravity_m_s2,
                     if k == 0 { 0.0 } else { outer_dt },
@@ -284,7 +282,6 @@ impl FlightSetup {
             }
             let v_applied = allocator.virtual_control(alpha_alloc, &u);
             inner.advance(&v_applied, inner_dt);
-            thrust_total = v_applied[0];
             for j in 0..n {
                 throttle[j] = motor::throttle_for_thrust(
                     motor_params,

@@ -192,8 +192,13 @@ impl OuterLoop {
     }
 
     /// One outer period: ESO update over `dt` with the previous command, then
-    /// eq. 68 and eq. 69 with saturation. `thrust_n` is the current F_T
-    /// (floored at half the weight so eq. 69 stays defined), `mass_kg` nominal.
+    /// eq. 68 and eq. 69 with saturation. `mass_kg` is nominal.
+    ///
+    /// Eq. 69 divides by F_T. We use the thrust the commanded acceleration needs,
+    /// F_T = m ‖(u_x, u_y, z̈_d − g)‖ (what eq. 69 is solved from), rather than the
+    /// last applied thrust: the latter carries the altitude loop's sensor noise,
+    /// which eq. 69 would pass on to φ_d and θ_d and the command filter's ω_n²
+    /// would amplify into torque noise.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -203,7 +208,6 @@ impl OuterLoop {
         ref_velocity: Vector3<f64>,
         ref_acceleration: Vector3<f64>,
         yaw: f64,
-        thrust_n: f64,
         mass_kg: f64,
         gravity_m_s2: f64,
         dt: f64,
@@ -222,8 +226,9 @@ impl OuterLoop {
         // Eq. 68.
         let u = ref_acceleration.xy() - kp.component_mul(&e) - kd.component_mul(&e_dot) - dist;
         self.u_xy = u;
-        // Eq. 69, with F_T floored (ours) and arguments clamped to asin's domain.
-        let f_t = thrust_n.max(0.5 * mass_kg * gravity_m_s2);
+        // Eq. 69, arguments clamped to asin's domain.
+        let vertical = (gravity_m_s2 - ref_acceleration.z).max(0.5 * gravity_m_s2);
+        let f_t = mass_kg * (u.x * u.x + u.y * u.y + vertical * vertical).sqrt();
         let (s, c) = yaw.sin_cos();
         let phi = (-(mass_kg / f_t) * (u.x * s - u.y * c))
             .clamp(-1.0, 1.0)
@@ -279,7 +284,7 @@ mod tests {
 
     #[test]
     fn eq69_by_hand() {
-        // ψ = 0, hover thrust: accelerate north at 1 m/s² → θ = −asin(1/g), φ = 0.
+        // ψ = 0: accelerate north at 1 m/s² → F_T = m√(1 + g²), θ = −asin(1/√(1 + g²)) = −atan(1/g).
         let mut o = OuterLoop::new(
             &OuterLoopGains::default(),
             OuterLaw::Pd,
@@ -294,14 +299,13 @@ mod tests {
             Vector3::zeros(),
             Vector3::new(1.0, 0.0, 0.0),
             0.0,
-            450.0 * g,
             450.0,
             g,
             0.02,
         );
         assert!(cmd.x.abs() < 1e-12);
-        assert!((cmd.y + (1.0 / g).asin()).abs() < 1e-12);
-        // East at ψ = 0 → roll right.
+        assert!((cmd.y + (1.0 / g).atan()).abs() < 1e-12);
+        // East at ψ = 0 → roll right by atan(1/g).
         let cmd = o.update(
             Vector3::zeros(),
             Vector3::zeros(),
@@ -309,11 +313,10 @@ mod tests {
             Vector3::zeros(),
             Vector3::new(0.0, 1.0, 0.0),
             0.0,
-            450.0 * g,
             450.0,
             g,
             0.02,
         );
-        assert!((cmd.x - (1.0 / g).asin()).abs() < 1e-12);
+        assert!((cmd.x - (1.0 / g).atan()).abs() < 1e-12);
     }
 }

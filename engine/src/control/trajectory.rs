@@ -370,8 +370,10 @@ mod tests {
     }
 
     #[test]
-    fn loop_length_and_rms_match_design_md() {
-        // DESIGN.md §5: ~2.3 km long, RMS |p_d| ≈ 580 m.
+    fn loop_length_by_hand_and_rms_near_design_md() {
+        // Length by hand: 0 → 12 m/s over 20 s covers 120 m (∫σ5 = 1/2), cruise
+        // 40–195 s covers 12·155 = 1860 m, the stop 120 m: 2100 m. (DESIGN.md §5
+        // says "~2.3 km"; the closed form gives 2.1 km.) RMS |p_d| ≈ 580 m.
         let tr = TrajectorySpec::PaperLoop.build();
         let (mut len, mut sq) = (0.0, 0.0);
         let n = 22_000;
@@ -382,7 +384,7 @@ mod tests {
             sq += s.position.norm_squared() * 0.01;
         }
         let rms = (sq / 220.0).sqrt();
-        assert!((len - 2300.0).abs() < 150.0, "{len}");
+        assert!((len - 2100.0).abs() < 0.5, "{len}");
         assert!((rms - 580.0).abs() < 40.0, "{rms}");
     }
 
