@@ -224,14 +224,37 @@ impl FaultSchedule {
             .map(|(_, throttle)| throttle)
     }
 
-    /// Fills `alpha` (one per rotor) with α_j(t).
+    /// Fills `alpha` (one per rotor) with α_j(t), in one pass over the events.
     pub fn alphas_into(&self, t: f64, alpha: &mut [f64]) {
         alpha.fill(1.0);
         if self.events.is_empty() {
             return;
         }
-        for (j, a) in alpha.iter_mut().enumerate() {
-            *a = self.alpha(j + 1, t);
+        // Start time of the event that currently decides each rotor.
+        let mut deciding = [f64::NEG_INFINITY; 64];
+        for e in &self.events {
+            let j = e.rotor().wrapping_sub(1);
+            if j >= alpha.len() || e.start_s() > t || matches!(e, FaultEvent::Stuck { .. }) {
+                continue;
+            }
+            if j >= deciding.len() {
+                alpha[j] = self.alpha(j + 1, t); // more rotors than the fast path holds
+                continue;
+            }
+            if e.start_s() >= deciding[j] {
+                deciding[j] = e.start_s();
+                alpha[j] = match *e {
+                    FaultEvent::Step { alpha, .. } => alpha,
+                    FaultEvent::Ramp {
+                        start_s,
+                        end_s,
+                        from,
+                        to,
+                        ..
+                    } => from + (to - from) * ((t - start_s) / (end_s - start_s)).clamp(0.0, 1.0),
+                    FaultEvent::Stuck { .. } => unreachable!("skipped above"),
+                };
+            }
         }
     }
 
@@ -267,6 +290,19 @@ mod tests {
         assert_eq!(s.alpha(16, 200.0), 0.6);
         assert_eq!(s.alpha(2, 200.0), 1.0);
         assert!(s.validate(18).is_ok());
+    }
+
+    #[test]
+    fn alphas_into_agrees_with_alpha() {
+        let s = FaultSchedule::paper_eq71();
+        let mut a = [0.0; 18];
+        for k in 0..2300 {
+            let t = k as f64 * 0.1;
+            s.alphas_into(t, &mut a);
+            for j in 0..18 {
+                assert_eq!(a[j], s.alpha(j + 1, t), "rotor {} at {t}", j + 1);
+            }
+        }
     }
 
     #[test]

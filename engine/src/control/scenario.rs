@@ -247,6 +247,49 @@ impl ControllerConfig {
 /// to the scenario's own file).
 pub const BASE_KEY: &str = "base";
 
+/// Deepest chain of `base` files followed (a longer one is taken for a cycle).
+const MAX_BASE_DEPTH: usize = 16;
+
+fn resolve_base(
+    path: &std::path::Path,
+    mut table: toml::Table,
+    read: &dyn Fn(&std::path::Path) -> std::io::Result<String>,
+    depth: usize,
+) -> Result<toml::Table, ConfigError> {
+    let shown = path.display().to_string();
+    let Some(base) = table.remove(BASE_KEY) else {
+        return Ok(table);
+    };
+    if depth >= MAX_BASE_DEPTH {
+        return Err(ConfigError::new(
+            format!("{shown}: base"),
+            format!("files nest deeper than {MAX_BASE_DEPTH} (a cycle?)"),
+        ));
+    }
+    let Some(name) = base.as_str() else {
+        return Err(ConfigError::new(
+            format!("{shown}: base"),
+            format!("must be a file name (a string), got {base}"),
+        ));
+    };
+    let base_path = path
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(name);
+    let base_shown = base_path.display().to_string();
+    let text = read(&base_path).map_err(|e| {
+        ConfigError::new(
+            format!("{shown}: base"),
+            format!("cannot read {base_shown}: {e}"),
+        )
+    })?;
+    let base_table: toml::Table =
+        toml::from_str(&text).map_err(|e| ConfigError::new(base_shown, e.to_string()))?;
+    let mut merged = resolve_base(&base_path, base_table, read, depth + 1)?;
+    merge_toml(&mut merged, table);
+    Ok(merged)
+}
+
 /// Overlays `over` on `base`: tables merge key by key (recursively), anything
 /// else — numbers, strings, arrays such as fault lists — is replaced.
 pub fn merge_toml(base: &mut toml::Table, over: toml::Table) {
@@ -261,6 +304,27 @@ pub fn merge_toml(base: &mut toml::Table, over: toml::Table) {
 }
 
 impl Scenario {
+    /// Loads the scenario file `path`, following `base = "other.toml"` (relative
+    /// to each file's folder, at most 16 deep) and overlaying each file on its
+    /// base. `read` does the I/O, so this stays pure and testable. Errors name
+    /// the file; a file without a base keeps toml's line numbers.
+    pub fn load_layered(
+        path: &std::path::Path,
+        read: &dyn Fn(&std::path::Path) -> std::io::Result<String>,
+    ) -> Result<Self, ConfigError> {
+        let shown = path.display().to_string();
+        let text = read(path).map_err(|e| {
+            ConfigError::new(shown.clone(), format!("cannot read the scenario: {e}"))
+        })?;
+        let table: toml::Table =
+            toml::from_str(&text).map_err(|e| ConfigError::new(shown.clone(), e.to_string()))?;
+        if !table.contains_key(BASE_KEY) {
+            return Self::from_toml_str(&text).map_err(|e| e.within(&shown));
+        }
+        let merged = resolve_base(path, table, read, 0)?;
+        Self::from_toml_table(merged).map_err(|e| e.within(&shown))
+    }
+
     /// Builds and validates a scenario from a merged TOML table (no `base` key left).
     pub fn from_toml_table(table: toml::Table) -> Result<Self, ConfigError> {
         let s: Self = toml::Value::Table(table)
@@ -301,6 +365,36 @@ mod tests {
             e.message.contains("lqr") && e.message.contains("line 2"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn layered_files_overlay_their_base() {
+        let read = |p: &std::path::Path| -> std::io::Result<String> {
+            match p.file_name().and_then(|n| n.to_str()) {
+                Some("a.toml") => {
+                    Ok("name = \"a\"\nduration_s = 10.0\n[uncertainty]\nmass_scale = 1.1\n".into())
+                }
+                Some("b.toml") => {
+                    Ok("base = \"a.toml\"\nname = \"b\"\n[uncertainty]\nixx_scale = 0.9\n".into())
+                }
+                Some("loop.toml") => Ok("base = \"loop.toml\"\n".into()),
+                _ => Err(std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "no such file",
+                )),
+            }
+        };
+        let s = Scenario::load_layered(std::path::Path::new("dir/b.toml"), &read).unwrap();
+        assert_eq!((s.name.as_str(), s.duration_s), ("b", 10.0));
+        assert_eq!(
+            (s.uncertainty.mass_scale, s.uncertainty.ixx_scale),
+            (1.1, 0.9)
+        );
+        let e = Scenario::load_layered(std::path::Path::new("dir/loop.toml"), &read).unwrap_err();
+        assert!(e.message.contains("cycle"), "{e}");
+        let e =
+            Scenario::load_layered(std::path::Path::new("dir/missing.toml"), &read).unwrap_err();
+        assert!(e.message.contains("cannot read"), "{e}");
     }
 
     #[test]

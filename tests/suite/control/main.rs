@@ -1,0 +1,134 @@
+//! Acceptance tests of the flight control system (issue #3) on the paper's
+//! scenarios in `campaigns/paper/`. Each flight takes a fraction of a second.
+
+use std::path::{Path, PathBuf};
+
+use gauntlet_engine::control::closed_loop::FlightSetup;
+use gauntlet_engine::control::report::{FlightOutcome, FlightReport};
+use gauntlet_engine::control::scenario::Scenario;
+use gauntlet_engine::control::timeseries::Timeseries;
+
+fn paper_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../campaigns/paper")
+}
+
+fn scenario(file: &str) -> Scenario {
+    Scenario::load_layered(&paper_dir().join(file), &|p| std::fs::read_to_string(p)).unwrap()
+}
+
+fn fly(file: &str, seed: u64) -> FlightReport {
+    FlightSetup::new(&scenario(file)).unwrap().fly(seed, None)
+}
+
+#[test]
+fn every_paper_scenario_loads_and_validates() {
+    for entry in std::fs::read_dir(paper_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Scenario::load_layered(&path, &|p| std::fs::read_to_string(p)).unwrap();
+            assert!(FlightSetup::new(&s).is_ok(), "{}", path.display());
+        }
+    }
+}
+
+#[test]
+fn s3_completes_within_the_issue_bounds() {
+    let r = fly("s3.toml", 0);
+    assert_eq!(r.outcome, FlightOutcome::Completed, "{}", r.outcome_detail);
+    assert_eq!(r.sim_time_s, 220.0);
+    assert!(r.rrmse_pos_pct < 1.0, "RRMSE(p) = {}", r.rrmse_pos_pct);
+    assert!(r.rrmse_att_pct < 5.0, "RRMSE(Φ) = {}", r.rrmse_att_pct);
+    assert!(r.mae_z_m < 0.5, "MAE(z) = {}", r.mae_z_m);
+}
+
+#[test]
+fn s3_fdd_finds_every_fault_within_5_s_without_false_alarms() {
+    let r = fly("s3.toml", 0);
+    // Eq. 71 has seven onsets on nine rotors; each within 0.2 of its α in ≤ 5 s.
+    assert_eq!(r.fdd_undetected, 0);
+    let detect = r.fdd_detect_s.expect("S3 has faults");
+    assert!(detect <= 5.0, "worst detection {detect} s");
+    // No healthy rotor below 0.8 outside the 2 s after a fault.
+    assert_eq!(r.fdd_false_alarm_s, 0.0);
+    assert!(r.fdd_mae < 0.05, "{}", r.fdd_mae);
+}
+
+#[test]
+fn eso_pd_beats_pd_on_horizontal_tracking_as_table3_reports() {
+    let eso = fly("s3.toml", 0);
+    let pd = fly("s3-pd.toml", 0);
+    assert_eq!(pd.outcome, FlightOutcome::Completed);
+    assert!(
+        eso.mae_x_m < pd.mae_x_m,
+        "x: ESO-PD {} vs PD {}",
+        eso.mae_x_m,
+        pd.mae_x_m
+    );
+    assert!(
+        eso.mae_y_m < pd.mae_y_m,
+        "y: ESO-PD {} vs PD {}",
+        eso.mae_y_m,
+        pd.mae_y_m
+    );
+}
+
+#[test]
+fn dca_beats_sca_on_attitude_and_effort_as_table4_reports() {
+    let dca = fly("s3.toml", 0);
+    let sca = fly("s3-sca.toml", 0);
+    assert_eq!(
+        sca.outcome,
+        FlightOutcome::Completed,
+        "{}",
+        sca.outcome_detail
+    );
+    assert!(
+        dca.rrmse_att_pct < sca.rrmse_att_pct,
+        "{} vs {}",
+        dca.rrmse_att_pct,
+        sca.rrmse_att_pct
+    );
+    assert!(
+        dca.control_effort_n < sca.control_effort_n,
+        "{} vs {}",
+        dca.control_effort_n,
+        sca.control_effort_n
+    );
+}
+
+#[test]
+fn same_scenario_and_seed_give_bit_identical_reports() {
+    let setup = FlightSetup::new(&scenario("s3.toml")).unwrap();
+    let a = serde_json::to_string(&setup.fly(7, None)).unwrap();
+    let b = serde_json::to_string(&setup.fly(7, None)).unwrap();
+    let c = serde_json::to_string(&setup.fly(8, None)).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(
+        a, c,
+        "the seed drives the network's centres, turbulence and noise"
+    );
+}
+
+#[test]
+fn timeseries_follows_the_flight() {
+    let setup = FlightSetup::new(&scenario("s3.toml")).unwrap();
+    let mut ts = Timeseries::new(18);
+    let r = setup.fly(0, Some(&mut ts));
+    // 100 Hz over 220 s, and recording does not change the flight.
+    assert_eq!(ts.len(), 22_000);
+    assert_eq!(
+        serde_json::to_string(&r).unwrap(),
+        serde_json::to_string(&setup.fly(0, None)).unwrap()
+    );
+    // α of rotor 1 drops to 0 at 40 s (eq. 71), and the estimate follows within 5 s.
+    let t = ts.column("t_s").unwrap();
+    let alpha = ts.column("alpha_01").unwrap();
+    let alpha_hat = ts.column("alpha_hat_01").unwrap();
+    let k = t.iter().position(|&x| x >= 45.0).unwrap();
+    assert_eq!(alpha[k], 0.0);
+    assert!(alpha_hat[k] < 0.2, "{}", alpha_hat[k]);
+    // Position error from the columns matches the report's MAE(x).
+    let (x, x_ref) = (ts.column("x_m").unwrap(), ts.column("x_ref_m").unwrap());
+    let mae_x = x.iter().zip(x_ref).map(|(a, b)| (a - b).abs()).sum::<f64>() / x.len() as f64;
+    assert!((mae_x - r.mae_x_m).abs() < 1e-9 * r.mae_x_m.max(1.0));
+}
