@@ -54,6 +54,8 @@ pub struct FlightSetup {
     omega0: Vec<f64>,
     /// The FDD as every flight starts it.
     fdd0: Fdd,
+    /// Rows τ_x, τ_y, τ_z of G per rotor, for the safety filter's torque equalities.
+    torque_rows: Vec<[f64; 3]>,
 }
 
 impl FlightSetup {
@@ -112,6 +114,9 @@ impl FlightSetup {
             trajectory,
             omega0,
             fdd0,
+            torque_rows: (0..g.ncols())
+                .map(|j| [g[(1, j)], g[(2, j)], g[(3, j)]])
+                .collect(),
             g,
             u_max: c.max_rotor_thrust_fraction * f_max,
             plant_steps_per_inner: (inner_dt / scenario.plant.dt_s).round() as u64,
@@ -255,7 +260,11 @@ impl FlightSetup {
             };
             // Inner loop (eq. 36), allocation (eq. 46), safety filter (eq. 65).
             let v_c = inner.command(&inner_meas, &x_ref);
-            allocator.allocate(&v_c, alpha_alloc, &mut u_nom);
+            // Rotors only push: a negative thrust demand is allocated as zero (the
+            // shortfall shows up in v − v_c, which the MTE of eq. 33 accounts for).
+            let mut v_alloc = v_c;
+            v_alloc[0] = v_alloc[0].max(0.0);
+            allocator.allocate(&v_alloc, alpha_alloc, &mut u_nom);
             u.copy_from_slice(&u_nom);
             let u_hat = inner.uncertainty_estimate();
             let d_h = outer.disturbance_estimate();
@@ -275,6 +284,7 @@ impl FlightSetup {
                         u_nom: &u_nom,
                         u_min: &u_min,
                         u_max: &u_max,
+                        torque_rows: &self.torque_rows,
                     },
                     &mut u,
                 );

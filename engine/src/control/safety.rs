@@ -139,6 +139,14 @@ pub struct SafetyConfig {
     /// Below this reference speed ‖ṗ_d‖ the corridor uses P⊥ = I (61c,
     /// DESIGN.md §3.10) \[m/s\]. Default 0.1.
     pub projection_min_speed_m_s: f64,
+    /// Keep the nominal torques: add G_τ L̂ (u − u_nom) = 0 to the QP (ours,
+    /// on by default). Model (62) sees only the total thrust, so (65) alone
+    /// moves every rotor by the same α̂-weighted amount, which in a faulted
+    /// vehicle (asymmetric α̂) creates roll and pitch moments the attitude loop
+    /// did not ask for; in the §4.5 experiment that diverges. With the
+    /// equalities the filter changes the thrust and nothing else, and the
+    /// optimum is the minimum-norm reallocation of [T, τ_nom].
+    pub preserve_torques: bool,
 }
 
 impl Default for SafetyConfig {
@@ -161,6 +169,7 @@ impl Default for SafetyConfig {
             corridor_margin_m2_s2: 0.1,
             vertical_margin_m_s2: 0.05,
             projection_min_speed_m_s: 0.1,
+            preserve_torques: true,
         }
     }
 }
@@ -371,6 +380,9 @@ pub struct SafetyInputs<'a> {
     pub u_min: &'a [f64],
     /// u_max, per-rotor upper thrust bounds \[N\], N long.
     pub u_max: &'a [f64],
+    /// Rows τ_x, τ_y, τ_z of G (eq. 42) for each rotor \[m\], N long; used
+    /// when `preserve_torques` is on (may be empty otherwise).
+    pub torque_rows: &'a [[f64; 3]],
 }
 
 /// The conditions (63) in the factored form of (64): row i of A_SF is
@@ -540,12 +552,15 @@ pub struct SafetyFilter {
     cfg: SafetyConfig,
     n: usize,
     nb: usize,
+    /// Equality rows ahead of the inequalities: 3 with `preserve_torques`, else 0.
+    neq: usize,
     /// None when the filter is disabled.
     solver: Option<DefaultSolver<f64>>,
-    /// Values of A in CSC order: column j holds nb barrier entries, then +1
-    /// (row nb + j) and −1 (row nb + N + j).
+    /// Values of A in CSC order: column j holds neq torque entries (rows
+    /// 0..neq), nb barrier entries, then +1 (row neq + nb + j) and −1 (row
+    /// neq + nb + N + j).
     a_values: Vec<f64>,
-    /// b: nb barrier rows, u_max − u_nom (N), u_nom − u_min (N).
+    /// b: neq zeros, nb barrier rows, u_max − u_nom (N), u_nom − u_min (N).
     b_values: Vec<f64>,
     solves: u64,
     /// Decide infeasibility exactly before calling the solver (always on
@@ -590,26 +605,38 @@ impl SafetyFilter {
         }
         let n = rotor_count;
         let nb = cfg.barrier_count();
-        let m = nb + 2 * n;
+        let neq = if cfg.preserve_torques { 3 } else { 0 };
+        let m = neq + nb + 2 * n;
 
-        // Fixed CSC pattern of A (m × n): every column has nb + 2 entries.
-        let per_col = nb + 2;
+        // Fixed CSC pattern of A (m × n): every column has neq + nb + 2 entries.
+        let per_col = neq + nb + 2;
         let colptr: Vec<usize> = (0..=n).map(|j| j * per_col).collect();
         let mut rowval = Vec::with_capacity(n * per_col);
         let mut a_values = Vec::with_capacity(n * per_col);
         let placeholder = 1.0 / (n as f64).sqrt(); // a unit-norm barrier row
         for j in 0..n {
-            for i in 0..nb {
+            for i in 0..neq {
                 rowval.push(i);
+                a_values.push(if (j + i) % 2 == 0 {
+                    placeholder
+                } else {
+                    -placeholder
+                });
+            }
+            for i in 0..nb {
+                rowval.push(neq + i);
                 a_values.push(placeholder);
             }
-            rowval.push(nb + j);
+            rowval.push(neq + nb + j);
             a_values.push(1.0);
-            rowval.push(nb + n + j);
+            rowval.push(neq + nb + n + j);
             a_values.push(-1.0);
         }
         let mut b_values = vec![1.0; m];
-        for (i, b) in b_values.iter_mut().enumerate().take(nb) {
+        for b in b_values.iter_mut().take(neq) {
+            *b = 0.0;
+        }
+        for (i, b) in b_values.iter_mut().enumerate().skip(neq).take(nb) {
             *b = 1.0 + i as f64;
         }
 
@@ -617,7 +644,11 @@ impl SafetyFilter {
             let a = CscMatrix::new(m, n, colptr, rowval, a_values.clone());
             let p = CscMatrix::<f64>::identity(n); // ½‖Δu‖², same minimiser as (65)
             let q = vec![0.0; n];
-            let cones = [SupportedConeT::NonnegativeConeT(m)];
+            let mut cones = Vec::with_capacity(2);
+            if neq > 0 {
+                cones.push(SupportedConeT::ZeroConeT(neq));
+            }
+            cones.push(SupportedConeT::NonnegativeConeT(m - neq));
             let solver = DefaultSolver::new(&p, &q, &a, &b_values, &cones, qp_settings())
                 .map_err(|e| SafetyFilterError::Solver(e.to_string()))?;
             if !solver.is_data_update_allowed() {
@@ -634,6 +665,7 @@ impl SafetyFilter {
             cfg: cfg.clone(),
             n,
             nb,
+            neq,
             solver,
             a_values,
             b_values,
@@ -674,6 +706,10 @@ impl SafetyFilter {
         assert_eq!(inp.u_nom.len(), n, "u_nom must have one entry per rotor");
         assert_eq!(inp.u_min.len(), n, "u_min must have one entry per rotor");
         assert_eq!(inp.u_max.len(), n, "u_max must have one entry per rotor");
+        assert!(
+            self.neq == 0 || inp.torque_rows.len() == n,
+            "torque_rows must have one entry per rotor when preserve_torques is on"
+        );
 
         u_out.copy_from_slice(inp.u_nom);
         let cfg = &self.cfg;
@@ -745,8 +781,9 @@ impl SafetyFilter {
             return step;
         }
 
-        // Bounds violated only: the clamp is the exact optimum if it satisfies (64).
-        if !in_box {
+        // Bounds violated only: the clamp is the exact optimum if it satisfies
+        // (64) — unless torques must be kept, which a clamp would change.
+        if !in_box && self.neq == 0 {
             let mut s_clamped = 0.0;
             for (j, u) in u_out.iter_mut().enumerate() {
                 *u = inp.u_nom[j].clamp(inp.u_min[j], inp.u_max[j]);
@@ -773,7 +810,19 @@ impl SafetyFilter {
                 })
                 .sum::<f64>()
                 .sqrt();
-        let per_col = nb + 2;
+        let neq = self.neq;
+        let per_col = neq + nb + 2;
+        // Torque rows: (G_τ L̂)_k · Δu = 0, each scaled to unit norm (b = 0).
+        for k in 0..neq {
+            let norm = (0..n)
+                .map(|j| (inp.torque_rows[j][k] * inp.alpha_hat[j]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+            for j in 0..n {
+                self.a_values[j * per_col + k] = scale * inp.torque_rows[j][k] * inp.alpha_hat[j];
+            }
+        }
         for i in 0..nb {
             let ci = con.thrust_coeff[i];
             let g = ci.abs() * alpha_norm;
@@ -786,13 +835,13 @@ impl SafetyFilter {
                 (0.0, r_cap) // cᵢ α̂ = 0 and bᵢ ≥ 0 (checked above): never binding.
             };
             for j in 0..n {
-                self.a_values[j * per_col + i] = scale * inp.alpha_hat[j];
+                self.a_values[j * per_col + neq + i] = scale * inp.alpha_hat[j];
             }
-            self.b_values[i] = rhs;
+            self.b_values[neq + i] = rhs;
         }
         for j in 0..n {
-            self.b_values[nb + j] = inp.u_max[j] - inp.u_nom[j];
-            self.b_values[nb + n + j] = inp.u_nom[j] - inp.u_min[j];
+            self.b_values[neq + nb + j] = inp.u_max[j] - inp.u_nom[j];
+            self.b_values[neq + nb + n + j] = inp.u_nom[j] - inp.u_min[j];
         }
         if solver.update_A(&self.a_values).is_err() || solver.update_b(&self.b_values).is_err() {
             step.outcome = FilterOutcome::SolverFailed;
@@ -809,7 +858,7 @@ impl SafetyFilter {
                 }
                 let mut active = [false; MAX_BARRIERS];
                 for (i, a) in active.iter_mut().enumerate().take(nb) {
-                    *a = sol.z[i] > sol.s[i];
+                    *a = sol.z[neq + i] > sol.s[neq + i];
                 }
                 step.active = BarrierFlags::from_array(active);
                 step.outcome = FilterOutcome::Solved;
@@ -854,6 +903,14 @@ mod tests {
     const MASS: f64 = 450.0;
     const G: f64 = 9.81;
 
+    /// The paper's QP (65) exactly: no torque equalities.
+    fn paper_cfg() -> SafetyConfig {
+        SafetyConfig {
+            preserve_torques: false,
+            ..SafetyConfig::default()
+        }
+    }
+
     /// Unequal effectiveness estimates, rotor 3 failed (α̂ = 0).
     fn alpha_hat() -> Vec<f64> {
         vec![
@@ -893,6 +950,7 @@ mod tests {
                 u_nom: &self.u_nom,
                 u_min: &self.u_min,
                 u_max: &self.u_max,
+                torque_rows: &[],
             }
         }
 
@@ -1035,7 +1093,7 @@ mod tests {
     #[test]
     fn inactive_returns_nominal_exactly_without_solving() {
         let case = base_case();
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let mut u = vec![f64::NAN; N];
         let step = f.filter(&case.inputs(), &mut u);
         assert_eq!(step.outcome, FilterOutcome::Inactive);
@@ -1080,7 +1138,7 @@ mod tests {
     }
 
     fn check_active_single(case: &Case, row: usize) {
-        let cfg = SafetyConfig::default();
+        let cfg = paper_cfg();
         let mut f = filter_new(&cfg);
         let mut u = vec![0.0; N];
         let step = f.filter(&case.inputs(), &mut u);
@@ -1152,7 +1210,7 @@ mod tests {
         let case = ceiling_case();
         check_active_single(&case, CEILING);
         // The case exercises a lower bound.
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let mut u = vec![0.0; N];
         f.filter(&case.inputs(), &mut u);
         assert!(
@@ -1166,7 +1224,7 @@ mod tests {
     fn descent_rate_active_meets_kkt() {
         let case = descent_case();
         check_active_single(&case, DESCENT_RATE);
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let mut u = vec![0.0; N];
         f.filter(&case.inputs(), &mut u);
         assert!(
@@ -1192,7 +1250,7 @@ mod tests {
         let max_s = case.s(&case.u_max);
         let need = MASS * (G + case.unc.z + 7.85) / case.r33();
         assert!(need > 1.5 * max_s);
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let mut u = vec![0.0; N];
         let step = f.filter(&case.inputs(), &mut u);
         assert_eq!(step.outcome, FilterOutcome::Infeasible);
@@ -1203,7 +1261,7 @@ mod tests {
 
         // clarabel's own infeasibility detection agrees when the exact
         // pre-check is bypassed.
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         f.precheck = false;
         let step = f.filter(&case.inputs(), &mut u);
         assert_eq!(f.solve_count(), 1);
@@ -1215,7 +1273,7 @@ mod tests {
     fn zero_effectiveness_cannot_help() {
         let mut case = ceiling_case();
         case.alpha = vec![0.0; N];
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let mut u = vec![0.0; N];
         let step = f.filter(&case.inputs(), &mut u);
         // With no thrust at all p̈_z = g + Û_z ≥ 5.35 holds: nothing violated.
@@ -1231,7 +1289,7 @@ mod tests {
 
     #[test]
     fn barrier_values_by_hand() {
-        let cfg = SafetyConfig::default();
+        let cfg = paper_cfg();
         let east = Vector3::new(0.0, 12.0, 0.0);
         let pd = Vector3::new(0.0, 100.0, -50.0);
         let z0 = Vector3::zeros();
@@ -1268,7 +1326,7 @@ mod tests {
         // Floor at 20 m, vehicle at 15 m.
         let cfg_f = SafetyConfig {
             floor_altitude_m: Some(20.0),
-            ..SafetyConfig::default()
+            ..paper_cfg()
         };
         let b = barriers(&cfg_f, &Vector3::new(0.0, 100.0, -15.0), &z0, &pd, &east);
         assert!((b.floor_m.unwrap() + 5.0).abs() < 1e-12);
@@ -1282,7 +1340,7 @@ mod tests {
     fn conditions_match_finite_differences() {
         let cfg = SafetyConfig {
             floor_altitude_m: Some(30.0),
-            ..SafetyConfig::default()
+            ..paper_cfg()
         };
         let mut case = base_case();
         case.p = Vector3::new(104.0, -3.0, -47.0);
@@ -1390,7 +1448,7 @@ mod tests {
 
     #[test]
     fn reused_solver_matches_fresh_solver() {
-        let cfg = SafetyConfig::default();
+        let cfg = paper_cfg();
         let mut reused = filter_new(&cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let (mut solved, mut inactive, mut infeasible, mut clipped, mut almost) = (0, 0, 0, 0, 0);
@@ -1447,7 +1505,7 @@ mod tests {
     fn clipped_disabled_and_non_finite() {
         let mut case = base_case();
         case.u_nom[4] = 700.0;
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let mut u = vec![0.0; N];
         let step = f.filter(&case.inputs(), &mut u);
         assert_eq!(step.outcome, FilterOutcome::Clipped);
@@ -1457,7 +1515,7 @@ mod tests {
 
         let off = SafetyConfig {
             enabled: false,
-            ..SafetyConfig::default()
+            ..paper_cfg()
         };
         let mut f = filter_new(&off);
         let case = ceiling_case();
@@ -1468,7 +1526,7 @@ mod tests {
 
         let mut case = ceiling_case();
         case.unc.y = f64::NAN;
-        let mut f = filter_new(&SafetyConfig::default());
+        let mut f = filter_new(&paper_cfg());
         let step = f.filter(&case.inputs(), &mut u);
         assert_eq!(step.outcome, FilterOutcome::NonFiniteInput);
         assert_eq!(u, case.u_nom);
@@ -1476,9 +1534,9 @@ mod tests {
 
     #[test]
     fn validate_names_the_field() {
-        assert!(SafetyConfig::default().validate().is_ok());
+        assert!(paper_cfg().validate().is_ok());
         let bad = |f: fn(&mut SafetyConfig), field: &str| {
-            let mut c = SafetyConfig::default();
+            let mut c = paper_cfg();
             f(&mut c);
             let e = c.validate().unwrap_err();
             assert_eq!(e.field, field, "{e}");
@@ -1504,7 +1562,7 @@ mod tests {
             |c| c.projection_min_speed_m_s = 0.0,
             "projection_min_speed_m_s",
         );
-        match SafetyFilter::new(&SafetyConfig::default(), 0) {
+        match SafetyFilter::new(&paper_cfg(), 0) {
             Err(SafetyFilterError::Config(e)) => assert_eq!(e.field, "rotor_count"),
             other => panic!("{other:?}"),
         }
@@ -1514,7 +1572,7 @@ mod tests {
     fn config_serde() {
         let cfg = SafetyConfig {
             floor_altitude_m: Some(25.0),
-            ..SafetyConfig::default()
+            ..paper_cfg()
         };
         let text = toml::to_string(&cfg).unwrap();
         assert_eq!(toml::from_str::<SafetyConfig>(&text).unwrap(), cfg);
@@ -1536,7 +1594,7 @@ mod tests {
     #[test]
     #[ignore]
     fn bench_filter_cost() {
-        let cfg = SafetyConfig::default();
+        let cfg = paper_cfg();
         let mut f = filter_new(&cfg);
         let mut u = vec![0.0; N];
         let cases = [ceiling_case(), descent_case()];
@@ -1566,5 +1624,66 @@ mod tests {
              {inactive_us:.2} µs, new() {new_us:.0} µs",
             iters as f64 / reps as f64
         );
+    }
+
+    #[test]
+    fn preserving_torques_changes_only_the_thrust() {
+        // The DESIGN.md layout's G; the ceiling case needs less thrust. With the
+        // equalities the answer keeps G_τ L̂ u = G_τ L̂ u_nom, meets the ceiling
+        // condition, and (no bound active) equals the minimum-norm reallocation
+        // u_nom + Ḡᵀ(ḠḠᵀ)⁻¹[ΔT, 0, 0, 0] computed here with nalgebra.
+        let plant = crate::plant::Plant::new(
+            crate::vehicle::Vehicle::new(crate::vehicle::VehicleParams::default()).unwrap(),
+            crate::plant::PlantConfig::default(),
+        )
+        .unwrap();
+        let g = crate::trim::allocation_matrix(&plant);
+        let rows: Vec<[f64; 3]> = (0..N).map(|j| [g[(1, j)], g[(2, j)], g[(3, j)]]).collect();
+        let mut case = ceiling_case();
+        case.u_min = vec![0.0; N];
+        case.u_max = vec![600.0; N];
+        case.u_nom = vec![250.0; N];
+        case.scale_nominal_to(1.0);
+        let cfg = SafetyConfig::default();
+        assert!(cfg.preserve_torques);
+        let mut f = SafetyFilter::new(&cfg, N).unwrap();
+        let mut u = vec![0.0; N];
+        let mut inputs = case.inputs();
+        inputs.torque_rows = &rows;
+        let step = f.filter(&inputs, &mut u);
+        assert_eq!(step.outcome, FilterOutcome::Solved);
+        let torque = |u: &[f64]| -> [f64; 3] {
+            let mut t = [0.0; 3];
+            for j in 0..N {
+                for k in 0..3 {
+                    t[k] += rows[j][k] * case.alpha[j] * u[j];
+                }
+            }
+            t
+        };
+        let (t0, t1) = (torque(&case.u_nom), torque(&u));
+        for k in 0..3 {
+            assert!(
+                (t1[k] - t0[k]).abs() < 1e-5,
+                "torque {k}: {} vs {}",
+                t1[k],
+                t0[k]
+            );
+        }
+        let con = constraints(&cfg, &inputs);
+        assert!(con.slack(CEILING, case.s(&u)) > -1e-6);
+        let d_t = case.s(&u) - case.s(&case.u_nom);
+        assert!(d_t < -1.0, "thrust must drop, ΔT = {d_t}");
+        let gbar = nalgebra::DMatrix::from_fn(4, N, |r, j| g[(r, j)] * case.alpha[j]);
+        let du = gbar.transpose()
+            * (&gbar * gbar.transpose()).try_inverse().unwrap()
+            * nalgebra::DVector::from_vec(vec![d_t, 0.0, 0.0, 0.0]);
+        for j in 0..N {
+            assert!(
+                (u[j] - case.u_nom[j] - du[j]).abs() < 1e-5,
+                "rotor {}",
+                j + 1
+            );
+        }
     }
 }

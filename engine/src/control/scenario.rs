@@ -329,7 +329,7 @@ impl Scenario {
     pub fn from_toml_table(table: toml::Table) -> Result<Self, ConfigError> {
         let s: Self = toml::Value::Table(table)
             .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::new("scenario", e.to_string()))?;
+            .map_err(|e: toml::de::Error| ConfigError::new("", e.to_string()))?;
         s.validate()?;
         Ok(s)
     }
