@@ -14,6 +14,21 @@ use crate::vehicle_file::load_plant;
 pub enum BenchCommand {
     /// The plant alone: full 18-rotor model, paper wind (shear, gusts, Dryden), eq. 70 torques.
     Plant(PlantBenchArgs),
+    /// Whole closed-loop flights (plant, sensors, FDD, CANCDO, ESO-PD, allocation, safety QP).
+    Flight(FlightBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FlightBenchArgs {
+    /// Scenario file.
+    #[arg(default_value = "campaigns/paper/s3.toml")]
+    scenario: PathBuf,
+    /// Flights (seeds 0..N); the median is reported.
+    #[arg(long, default_value_t = 5)]
+    repeat: u32,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -38,7 +53,37 @@ pub struct PlantBenchArgs {
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Plant(a) => plant(a),
+        BenchCommand::Flight(a) => flight(a),
     }
+}
+
+fn flight(a: FlightBenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.repeat >= 1, "--repeat must be at least 1");
+    let scenario = crate::scenario_file::load_scenario(&a.scenario)?;
+    let setup = gauntlet_engine::control::closed_loop::FlightSetup::new(&scenario)?;
+    let mut walls = Vec::new();
+    let mut sim = 0.0;
+    for seed in 0..a.repeat {
+        let start = Instant::now();
+        let report = setup.fly(u64::from(seed), None);
+        walls.push(start.elapsed().as_secs_f64());
+        sim = report.sim_time_s;
+    }
+    walls.sort_by(f64::total_cmp);
+    let wall = walls[walls.len() / 2];
+    if a.json {
+        let out = json!({
+            "benchmark": "flight", "scenario": scenario.name, "repeat": a.repeat, "threads": 1,
+            "sim_time_s": sim, "wall_time_s": wall, "real_time_factor_per_core": sim / wall,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "flight {}, 1 thread: {:.3} s wall per {:.0} s flight, {:.0}× real time per core (median of {})",
+            scenario.name, wall, sim, sim / wall, a.repeat
+        );
+    }
+    Ok(())
 }
 
 fn plant(a: PlantBenchArgs) -> anyhow::Result<()> {
