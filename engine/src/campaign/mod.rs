@@ -1,0 +1,4 @@
+//! Monte Carlo campaigns (issue #4): the pure parts — how run i's parameters
+//! are sampled from (campaign seed, i) alone.
+
+pub mod sampling;

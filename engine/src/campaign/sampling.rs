@@ -1,0 +1,1 @@
+//! Sampling plans (being written).
