@@ -88,34 +88,3 @@ pub struct FlightReport {
     /// Simulated time flown \[s\].
     pub sim_time_s: f64,
 }
-
-impl FlightReport {
-    /// The metric names in column order (the numeric and count fields).
-    pub const METRICS: [&'static str; 25] = [
-        "mae_x_m",
-        "mae_y_m",
-        "mae_z_m",
-        "rmse_pos_m",
-        "rrmse_att_pct",
-        "rrmse_pos_pct",
-        "nmauee_inner_pct",
-        "nmauee_outer_pct",
-        "control_effort_n",
-        "fdd_mae",
-        "fdd_detect_s",
-        "fdd_undetected",
-        "fdd_false_alarm_s",
-        "h1_min",
-        "h2_min",
-        "h3_min",
-        "h4_min",
-        "h1_violation_s",
-        "h2_violation_s",
-        "h3_violation_s",
-        "h4_violation_s",
-        "max_cross_track_m",
-        "qp_solves",
-        "qp_infeasible",
-        "sim_time_s",
-    ];
-}
