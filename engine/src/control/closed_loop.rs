@@ -176,7 +176,7 @@ impl FlightSetup {
         let mut throttle = vec![0.0; n];
         let mut alpha_true = vec![1.0; n];
         let mut phi_att = DMatrix::zeros(4, n);
-        let mut metrics = Metrics::new(sc, n);
+        let mut metrics = Metrics::new(sc);
         let mut prev: Option<Previous> = None;
 
         let ticks = (sc.duration_s / inner_dt).round() as u64;
@@ -459,7 +459,7 @@ struct Metrics {
 }
 
 impl Metrics {
-    fn new(sc: &Scenario, _n: usize) -> Self {
+    fn new(sc: &Scenario) -> Self {
         let mut faults: Vec<(usize, f64, Option<f64>)> = sc
             .environment
             .faults
