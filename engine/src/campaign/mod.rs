@@ -1,4 +1,6 @@
 //! Monte Carlo campaigns (issue #4): the pure parts — how run i's parameters
 //! are sampled from (campaign seed, i) alone.
 
+pub mod distribution;
 pub mod sampling;
+pub mod spec;

@@ -140,12 +140,32 @@ const BARRIER_TOLERANCE: f64 = 0.05;
 fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_breaks() {
     let on = fly("safety.toml", 0);
     let off = fly("safety-no-filter.toml", 0);
-    assert_eq!(on.outcome, FlightOutcome::Completed, "{}", on.outcome_detail);
-    assert_eq!(off.outcome, FlightOutcome::Completed, "{}", off.outcome_detail);
+    assert_eq!(
+        on.outcome,
+        FlightOutcome::Completed,
+        "{}",
+        on.outcome_detail
+    );
+    assert_eq!(
+        off.outcome,
+        FlightOutcome::Completed,
+        "{}",
+        off.outcome_detail
+    );
     // Without the filter the 2.5 m/s final descent breaks the 2.2 m/s limit.
-    assert!(off.h4_min < -0.2 && off.h4_violation_s > 1.0, "h4 {} for {} s", off.h4_min, off.h4_violation_s);
+    assert!(
+        off.h4_min < -0.2 && off.h4_violation_s > 1.0,
+        "h4 {} for {} s",
+        off.h4_min,
+        off.h4_violation_s
+    );
     // With it, every barrier holds within the tolerance, and the QP did work.
-    for (name, h) in [("h1", on.h1_min), ("h2", on.h2_min), ("h3", on.h3_min), ("h4", on.h4_min)] {
+    for (name, h) in [
+        ("h1", on.h1_min),
+        ("h2", on.h2_min),
+        ("h3", on.h3_min),
+        ("h4", on.h4_min),
+    ] {
         assert!(h >= -BARRIER_TOLERANCE, "{name}_min = {h}");
     }
     assert!(on.qp_solves > 100, "{}", on.qp_solves);
