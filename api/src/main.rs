@@ -1,6 +1,8 @@
 //! `gauntlet`: the command line of the Gauntlet flight-test service.
 
 mod bench;
+mod campaign;
+mod campaign_cmd;
 mod fly_cmd;
 mod plant_cmd;
 mod scenario_file;
@@ -25,6 +27,9 @@ enum Command {
     /// Speed measurements (real-time factors per core).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Monte Carlo campaigns: run, resume, replay, summary.
+    #[command(subcommand)]
+    Campaign(campaign_cmd::CampaignCommand),
     /// Fly one scenario and print its FlightReport.
     Fly(fly_cmd::FlyArgs),
     /// Fly every experiment of the paper and print Tables 2–4 and the safety experiment beside the paper's numbers.
@@ -36,6 +41,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Plant(cmd) => plant_cmd::run(cmd),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Campaign(cmd) => campaign_cmd::run(cmd),
         Command::Fly(a) => fly_cmd::fly(a),
         Command::Paper(a) => fly_cmd::paper(a),
     };

@@ -1,0 +1,156 @@
+//! A campaign directory: `<dir>/campaign.json` (the resolved spec, seed,
+//! versions, times, counts) and `<dir>/runs/part-NNNNN.parquet`, each part
+//! written to a temporary name and renamed when complete, so a crash leaves
+//! only whole parts and resuming runs exactly the runs no part holds.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use gauntlet_engine::campaign::spec::CampaignSpec;
+use serde::{Deserialize, Serialize};
+
+use crate::campaign::parquet_io::read_run_indices;
+
+/// Contents of `campaign.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignMeta {
+    /// The campaign's id (its directory name).
+    pub id: String,
+    /// The spec with its scenario resolved inline, so the directory alone replays any run.
+    pub spec: CampaignSpec,
+    /// Where the base scenario came from (`paper/s3`, or `inline`).
+    pub scenario_source: String,
+    /// `running`, `cancelled` or `completed`.
+    pub status: String,
+    /// gauntlet's version.
+    pub engine_version: String,
+    /// The git revision gauntlet was built from, when known.
+    pub git_revision: Option<String>,
+    /// Start and end, seconds since the Unix epoch.
+    pub started_at_unix_s: u64,
+    /// Set when the campaign completes.
+    pub finished_at_unix_s: Option<u64>,
+    /// Runs recorded so far, successes among them, and panicked runs.
+    pub counts: Counts,
+}
+
+/// Run counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Counts {
+    /// Runs the campaign asks for.
+    pub total: u64,
+    /// Runs recorded in parts.
+    pub done: u64,
+    /// Recorded runs that failed a success criterion (panics included).
+    pub failed: u64,
+}
+
+/// An open campaign directory.
+#[derive(Debug, Clone)]
+pub struct CampaignDir {
+    root: PathBuf,
+}
+
+/// Seconds since the Unix epoch.
+pub fn now_unix_s() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+impl CampaignDir {
+    /// Creates `root` (it must not exist, or be empty) with its `campaign.json`.
+    pub fn create(root: &Path, meta: &CampaignMeta) -> anyhow::Result<Self> {
+        if root.exists() && std::fs::read_dir(root)?.next().is_some() {
+            bail!("{} already exists and is not empty; resume it with `gauntlet campaign resume`, or choose another --out", root.display());
+        }
+        std::fs::create_dir_all(root.join("runs"))
+            .with_context(|| format!("creating {}", root.display()))?;
+        let dir = Self {
+            root: root.to_path_buf(),
+        };
+        dir.write_meta(meta)?;
+        Ok(dir)
+    }
+
+    /// Opens an existing campaign directory.
+    pub fn open(root: &Path) -> anyhow::Result<(Self, CampaignMeta)> {
+        let path = root.join("campaign.json");
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "{} is not a campaign directory (no readable campaign.json)",
+                root.display()
+            )
+        })?;
+        let meta: CampaignMeta =
+            serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+        Ok((
+            Self {
+                root: root.to_path_buf(),
+            },
+            meta,
+        ))
+    }
+
+    /// The directory.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Rewrites `campaign.json` atomically.
+    pub fn write_meta(&self, meta: &CampaignMeta) -> anyhow::Result<()> {
+        let path = self.root.join("campaign.json");
+        let tmp = self.root.join("campaign.json.partial");
+        std::fs::write(&tmp, serde_json::to_string_pretty(meta)?)?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+        Ok(())
+    }
+
+    /// The complete part files, in name order.
+    pub fn parts(&self) -> anyhow::Result<Vec<PathBuf>> {
+        let mut parts: Vec<PathBuf> = std::fs::read_dir(self.root.join("runs"))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("part-") && n.ends_with(".parquet"))
+            })
+            .collect();
+        parts.sort();
+        Ok(parts)
+    }
+
+    /// Removes temporary files a crash left behind.
+    pub fn remove_partials(&self) -> anyhow::Result<()> {
+        for e in std::fs::read_dir(self.root.join("runs"))? {
+            let p = e?.path();
+            if p.extension().is_some_and(|x| x == "partial") {
+                std::fs::remove_file(&p)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Run indices already recorded (a run in two parts is an error, never silently kept).
+    pub fn recorded(&self) -> anyhow::Result<BTreeSet<u64>> {
+        let mut seen = BTreeSet::new();
+        for part in self.parts()? {
+            for i in read_run_indices(&part)? {
+                if !seen.insert(i) {
+                    bail!(
+                        "run {i} appears twice (in {}): the directory is corrupt",
+                        part.display()
+                    );
+                }
+            }
+        }
+        Ok(seen)
+    }
+
+    /// The path of the next part.
+    pub fn next_part_path(&self) -> anyhow::Result<PathBuf> {
+        let n = self.parts()?.len();
+        Ok(self.root.join("runs").join(format!("part-{n:05}.parquet")))
+    }
+}

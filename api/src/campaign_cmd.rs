@@ -1,0 +1,556 @@
+//! `gauntlet campaign ...`: run, resume, replay and summarise Monte Carlo campaigns.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::{bail, Context};
+use clap::{Args, Subcommand};
+use gauntlet_engine::campaign::spec::{Campaign, CampaignSpec, ScenarioSource};
+use gauntlet_engine::control::closed_loop::FlightSetup;
+use gauntlet_engine::control::scenario::Scenario;
+use gauntlet_engine::control::timeseries::Timeseries;
+use gauntlet_reports::{proportion, summarize, IntervalMethod};
+use serde_json::{json, Value};
+
+use crate::campaign::parquet_io::read_part;
+use crate::campaign::row::RunRow;
+use crate::campaign::runner::{fly_plan, run_missing, Progress};
+use crate::campaign::store::{now_unix_s, CampaignDir, CampaignMeta, Counts};
+
+#[derive(Debug, Subcommand)]
+pub enum CampaignCommand {
+    /// Run a campaign spec (TOML or JSON) into a new directory.
+    Run(RunArgs),
+    /// Run exactly the runs a campaign directory is missing (after a crash, kill -9 or Ctrl-C).
+    Resume(ResumeArgs),
+    /// Re-fly one run of a campaign; its report equals the stored row bit for bit.
+    Replay(ReplayArgs),
+    /// Success rate, barrier-violation rates and metric quantiles, optionally grouped.
+    Summary(SummaryArgs),
+    /// The Parquet columns of a campaign's runs, as a Markdown table.
+    Schema,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The campaign spec (`.json` is read as JSON, anything else as TOML).
+    spec: PathBuf,
+    /// The campaign directory to create.
+    #[arg(long)]
+    out: PathBuf,
+    /// Simulation threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Where named scenarios (`scenario = "paper/s3"`) are looked up.
+    #[arg(long, default_value = "campaigns")]
+    campaigns: PathBuf,
+    /// Print the final campaign.json as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ResumeArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// Simulation threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the final campaign.json as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// The run index.
+    #[arg(long)]
+    run: u64,
+    /// Write the run's time series here (Parquet).
+    #[arg(long)]
+    timeseries: Option<PathBuf>,
+    /// One JSON object: the re-flown report and whether it equals the stored row.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SummaryArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// Group by this column (e.g. fault_count, variant, outcome, or a sampled parameter).
+    #[arg(long)]
+    by: Option<String>,
+    /// Add Clopper–Pearson intervals next to Wilson's.
+    #[arg(long)]
+    clopper_pearson: bool,
+    /// One JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: CampaignCommand) -> anyhow::Result<()> {
+    match cmd {
+        CampaignCommand::Run(a) => run_new(a),
+        CampaignCommand::Resume(a) => resume(a),
+        CampaignCommand::Replay(a) => replay(a),
+        CampaignCommand::Summary(a) => summary(a),
+        CampaignCommand::Schema => {
+            println!("| column | Arrow type | meaning |\n|---|---|---|");
+            for (name, ty, doc) in crate::campaign::parquet_io::schema_doc() {
+                println!("| `{name}` | {ty} | {doc} |");
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Reads a spec from TOML (errors carry toml's line) or JSON.
+pub fn read_spec(path: &Path) -> anyhow::Result<CampaignSpec> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading campaign spec {}", path.display()))?;
+    if path.extension().is_some_and(|e| e == "json") {
+        serde_json::from_str(&text).with_context(|| format!("in campaign spec {}", path.display()))
+    } else {
+        toml::from_str(&text).with_context(|| format!("in campaign spec {}", path.display()))
+    }
+}
+
+/// Resolves the spec's scenario (a name under `campaigns`, or inline) and validates the campaign.
+pub fn resolve(mut spec: CampaignSpec, campaigns: &Path) -> anyhow::Result<(Campaign, String)> {
+    let (scenario, source) = match &spec.scenario {
+        ScenarioSource::Named(name) => {
+            let path = campaigns.join(format!("{name}.toml"));
+            if !path.exists() {
+                bail!("scenario: no scenario named `{name}` (looked for {}); use --campaigns DIR or an inline [scenario] table", path.display());
+            }
+            (
+                Scenario::load_layered(&path, &|p| std::fs::read_to_string(p))?,
+                name.clone(),
+            )
+        }
+        ScenarioSource::Inline(s) => ((**s).clone(), "inline".to_string()),
+    };
+    spec.scenario = ScenarioSource::Inline(Box::new(scenario.clone()));
+    Ok((Campaign::new(spec, scenario)?, source))
+}
+
+fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
+    match requested {
+        Some(0) => bail!("--threads must be at least 1"),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+/// A progress bar on a terminal, plain lines otherwise.
+struct Reporter {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    started: std::time::Instant,
+}
+
+impl Reporter {
+    fn new(total: u64, done: u64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}  {msg}",
+                )
+                .expect("a valid template"),
+            );
+            bar.set_position(done);
+            bar
+        });
+        Self {
+            bar,
+            total,
+            started: std::time::Instant::now(),
+        }
+    }
+}
+
+impl Progress for Reporter {
+    fn tick(&self, done: u64, failed: u64) {
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position(done);
+                bar.set_message(format!("{failed} failed"));
+            }
+            None => {
+                if done % 10 == 0 || done == self.total {
+                    let rate = done as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
+                    eprintln!(
+                        "{done}/{} runs, {failed} failed, {rate:.2} runs/s",
+                        self.total
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn cancel_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    // Ctrl-C: stop starting runs, write what has finished, leave the rest to `resume`.
+    let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+    flag
+}
+
+fn finish(dir: &CampaignDir, meta: &CampaignMeta, json: bool) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(meta)?);
+    } else {
+        println!(
+            "campaign {} {}: {}/{} runs, {} failed — {}",
+            meta.id,
+            meta.status,
+            meta.counts.done,
+            meta.counts.total,
+            meta.counts.failed,
+            dir.root().display()
+        );
+    }
+    Ok(())
+}
+
+fn run_new(a: RunArgs) -> anyhow::Result<()> {
+    let n = threads(a.threads)?;
+    let spec = read_spec(&a.spec)?;
+    let (campaign, source) = resolve(spec, &a.campaigns)?;
+    let id = a
+        .out
+        .file_name()
+        .and_then(|s| s.to_str())
+        .unwrap_or("campaign")
+        .to_string();
+    let meta = CampaignMeta {
+        id,
+        spec: campaign.spec.clone(),
+        scenario_source: source,
+        status: "running".into(),
+        engine_version: env!("CARGO_PKG_VERSION").into(),
+        git_revision: option_env!("GAUNTLET_GIT_REVISION").map(str::to_string),
+        started_at_unix_s: now_unix_s(),
+        finished_at_unix_s: None,
+        counts: Counts {
+            total: campaign.spec.runs,
+            done: 0,
+            failed: 0,
+        },
+    };
+    let dir = CampaignDir::create(&a.out, &meta)?;
+    let reporter = Reporter::new(campaign.spec.runs, 0);
+    let meta = run_missing(
+        &dir,
+        meta,
+        &campaign,
+        n,
+        &cancel_flag(),
+        &reporter,
+        &fly_plan,
+    )?;
+    if let Some(bar) = &reporter.bar {
+        bar.finish();
+    }
+    finish(&dir, &meta, a.json)
+}
+
+fn open(dir: &Path) -> anyhow::Result<(CampaignDir, CampaignMeta, Campaign)> {
+    let (d, meta) = CampaignDir::open(dir)?;
+    let ScenarioSource::Inline(base) = &meta.spec.scenario else {
+        bail!(
+            "{}: campaign.json must hold the resolved scenario",
+            dir.display()
+        );
+    };
+    let campaign = Campaign::new(meta.spec.clone(), (**base).clone())?;
+    Ok((d, meta, campaign))
+}
+
+fn resume(a: ResumeArgs) -> anyhow::Result<()> {
+    let n = threads(a.threads)?;
+    let (dir, meta, campaign) = open(&a.dir)?;
+    if meta.status == "completed" {
+        // A finished campaign directory is never modified.
+        return finish(&dir, &meta, a.json);
+    }
+    let reporter = Reporter::new(campaign.spec.runs, meta.counts.done);
+    let meta = run_missing(
+        &dir,
+        meta,
+        &campaign,
+        n,
+        &cancel_flag(),
+        &reporter,
+        &fly_plan,
+    )?;
+    finish(&dir, &meta, a.json)
+}
+
+/// Every recorded row of a campaign, by run index.
+pub fn read_rows(dir: &CampaignDir) -> anyhow::Result<Vec<RunRow>> {
+    let mut rows = Vec::new();
+    for part in dir.parts()? {
+        rows.extend(read_part(&part)?);
+    }
+    rows.sort_by_key(|r| r.run_index);
+    Ok(rows)
+}
+
+fn replay(a: ReplayArgs) -> anyhow::Result<()> {
+    let (dir, _meta, campaign) = open(&a.dir)?;
+    if a.run >= campaign.spec.runs {
+        bail!(
+            "--run {} is out of range: the campaign has runs 0..{}",
+            a.run,
+            campaign.spec.runs
+        );
+    }
+    let plan = campaign.run(a.run);
+    let setup = FlightSetup::new(&plan.scenario)?;
+    let mut ts = a
+        .timeseries
+        .as_ref()
+        .map(|_| Timeseries::new(setup.plant().vehicle.rotor_count()));
+    let report = setup.fly(plan.seed, ts.as_mut());
+    if let (Some(ts), Some(path)) = (ts.as_ref(), a.timeseries.as_ref()) {
+        crate::timeseries_file::write_timeseries(ts, path)?;
+    }
+    let stored = read_rows(&dir)?.into_iter().find(|r| r.run_index == a.run);
+    let identical = stored
+        .as_ref()
+        .and_then(|r| r.report.as_ref())
+        .map(|s| same_bits(s, &report));
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({ "run_index": a.run, "report": report, "identical_to_stored": identical })
+            )?
+        );
+    } else {
+        println!(
+            "run {} (seed {}): {} — {}",
+            a.run,
+            plan.seed,
+            report.outcome.as_str(),
+            match identical {
+                Some(true) => "identical to the stored row",
+                Some(false) => "DIFFERS from the stored row",
+                None => "not recorded yet",
+            }
+        );
+    }
+    if identical == Some(false) {
+        bail!("replay of run {} differs from its stored row", a.run);
+    }
+    Ok(())
+}
+
+/// Field-by-field equality with f64 compared by bits (NaN equals NaN).
+pub fn same_bits(
+    a: &gauntlet_engine::control::report::FlightReport,
+    b: &gauntlet_engine::control::report::FlightReport,
+) -> bool {
+    fn bits(v: &Value) -> Value {
+        match v {
+            Value::Object(m) => {
+                Value::Object(m.iter().map(|(k, v)| (k.clone(), bits(v))).collect())
+            }
+            Value::Number(n) => json!(n.as_f64().map(f64::to_bits)),
+            other => other.clone(),
+        }
+    }
+    let (a, b) = (
+        serde_json::to_value(a).expect("serialises"),
+        serde_json::to_value(b).expect("serialises"),
+    );
+    bits(&a) == bits(&b)
+}
+
+/// The metrics whose quantiles a summary shows.
+const SUMMARY_METRICS: [&str; 8] = [
+    "rrmse_pos_pct",
+    "rrmse_att_pct",
+    "mae_z_m",
+    "max_cross_track_m",
+    "control_effort_n",
+    "nmauee_inner_pct",
+    "fdd_detect_s",
+    "wall_time_ms",
+];
+
+fn metric(row: &RunRow, name: &str) -> f64 {
+    if name == "wall_time_ms" {
+        return row.wall_time_ms;
+    }
+    row.report
+        .as_ref()
+        .and_then(|r| serde_json::to_value(r).ok())
+        .and_then(|v| v.get(name).and_then(Value::as_f64))
+        .unwrap_or(f64::NAN)
+}
+
+fn group_key(row: &RunRow, by: &str) -> anyhow::Result<String> {
+    Ok(match by {
+        "variant" => row.variant.clone(),
+        "outcome" => row.outcome.clone(),
+        "success" => row.success.to_string(),
+        "fault_count" => row.fault_count.to_string(),
+        "failed_rotors" => format!("{:?}", row.failed_rotors),
+        other => match row.parameters.iter().find(|(n, _)| n == other) {
+            Some((_, v)) => format!("{v}"),
+            None => {
+                let mut allowed = vec![
+                    "variant",
+                    "outcome",
+                    "success",
+                    "fault_count",
+                    "failed_rotors",
+                ]
+                .into_iter()
+                .map(String::from)
+                .collect::<Vec<_>>();
+                allowed.extend(row.parameters.iter().map(|(n, _)| n.clone()));
+                bail!(
+                    "--by {other}: no such column; allowed: {}",
+                    allowed.join(", ")
+                )
+            }
+        },
+    })
+}
+
+/// The summary of a set of rows (one group).
+fn summarise_rows(rows: &[&RunRow], cp: bool) -> anyhow::Result<Value> {
+    let n = rows.len() as u64;
+    let interval = |k: u64| -> anyhow::Result<Value> {
+        let w = proportion(k, n, 0.95, IntervalMethod::Wilson)?;
+        let mut v = json!({ "count": k, "rate": w.estimate, "wilson_95": [w.lower, w.upper] });
+        if cp {
+            let c = proportion(k, n, 0.95, IntervalMethod::ClopperPearson)?;
+            v["clopper_pearson_95"] = json!([c.lower, c.upper]);
+        }
+        Ok(v)
+    };
+    let successes = rows.iter().filter(|r| r.success).count() as u64;
+    let mut barriers = serde_json::Map::new();
+    for h in ["h1", "h2", "h3", "h4"] {
+        let violated = rows
+            .iter()
+            .filter(|r| metric(r, &format!("{h}_violation_s")) > 0.0)
+            .count() as u64;
+        barriers.insert(h.to_string(), interval(violated)?);
+    }
+    let mut metrics = serde_json::Map::new();
+    for m in SUMMARY_METRICS {
+        let values: Vec<f64> = rows.iter().map(|r| metric(r, m)).collect();
+        metrics.insert(m.to_string(), serde_json::to_value(summarize(&values))?);
+    }
+    let mut outcomes = BTreeMap::new();
+    for r in rows {
+        *outcomes.entry(r.outcome.clone()).or_insert(0u64) += 1;
+    }
+    Ok(json!({
+        "runs": n,
+        "success": interval(successes)?,
+        "barrier_violation": barriers,
+        "outcomes": outcomes,
+        "metrics": metrics,
+    }))
+}
+
+fn summary(a: SummaryArgs) -> anyhow::Result<()> {
+    let (dir, meta) = CampaignDir::open(&a.dir)?;
+    let rows = read_rows(&dir)?;
+    if rows.is_empty() {
+        bail!("{}: no runs recorded yet", a.dir.display());
+    }
+    let all: Vec<&RunRow> = rows.iter().collect();
+    let mut out = json!({
+        "campaign": meta.id, "status": meta.status, "runs_total": meta.counts.total, "runs_recorded": rows.len(),
+        "all": summarise_rows(&all, a.clopper_pearson)?,
+    });
+    if let Some(by) = &a.by {
+        let mut groups: BTreeMap<String, Vec<&RunRow>> = BTreeMap::new();
+        for r in &rows {
+            groups.entry(group_key(r, by)?).or_default().push(r);
+        }
+        let mut g = serde_json::Map::new();
+        for (k, rs) in groups {
+            g.insert(k, summarise_rows(&rs, a.clopper_pearson)?);
+        }
+        out["by"] = json!(by);
+        out["groups"] = Value::Object(g);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "campaign {} ({}): {} of {} runs recorded",
+        meta.id,
+        meta.status,
+        rows.len(),
+        meta.counts.total
+    );
+    print_group("all", &out["all"]);
+    if let Some(groups) = out.get("groups").and_then(Value::as_object) {
+        for (k, v) in groups {
+            print_group(&format!("{} = {k}", a.by.as_deref().unwrap_or("")), v);
+        }
+    }
+    Ok(())
+}
+
+fn print_group(title: &str, g: &Value) {
+    let s = &g["success"];
+    let w = &s["wilson_95"];
+    println!(
+        "\n{title}: {} runs, success {:.4} (95 % Wilson [{:.4}, {:.4}]){}",
+        g["runs"],
+        s["rate"].as_f64().unwrap_or(f64::NAN),
+        w[0].as_f64().unwrap_or(f64::NAN),
+        w[1].as_f64().unwrap_or(f64::NAN),
+        s.get("clopper_pearson_95")
+            .map(|c| format!(
+                ", Clopper–Pearson [{:.4}, {:.4}]",
+                c[0].as_f64().unwrap_or(f64::NAN),
+                c[1].as_f64().unwrap_or(f64::NAN)
+            ))
+            .unwrap_or_default()
+    );
+    println!("  outcomes: {}", g["outcomes"]);
+    for h in ["h1", "h2", "h3", "h4"] {
+        let b = &g["barrier_violation"][h];
+        println!(
+            "  {h} violated in {:.4} of runs (95 % Wilson [{:.4}, {:.4}])",
+            b["rate"].as_f64().unwrap_or(f64::NAN),
+            b["wilson_95"][0].as_f64().unwrap_or(f64::NAN),
+            b["wilson_95"][1].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    println!(
+        "  {:<18} {:>10} {:>10} {:>10} {:>10}",
+        "metric", "p50", "p90", "p99", "max"
+    );
+    for m in SUMMARY_METRICS {
+        let v = &g["metrics"][m];
+        let f = |k: &str| v[k].as_f64().map_or("–".to_string(), |x| format!("{x:.4}"));
+        println!(
+            "  {m:<18} {:>10} {:>10} {:>10} {:>10}",
+            f("p50"),
+            f("p90"),
+            f("p99"),
+            f("max")
+        );
+    }
+}
