@@ -38,9 +38,9 @@ pub enum CampaignCommand {
 pub struct RunArgs {
     /// The campaign spec (`.json` is read as JSON, anything else as TOML).
     spec: PathBuf,
-    /// The campaign directory to create.
+    /// The campaign directory to create (default: runs/<name>-<UTC time>).
     #[arg(long)]
-    out: PathBuf,
+    out: Option<PathBuf>,
     /// Simulation threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -225,12 +225,11 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
     let n = threads(a.threads)?;
     let spec = read_spec(&a.spec)?;
     let (campaign, source) = resolve(spec, &a.campaigns)?;
-    let id = a
+    let out = a
         .out
-        .file_name()
-        .and_then(|s| s.to_str())
-        .unwrap_or("campaign")
-        .to_string();
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{}", campaign.spec.name, now_unix_s())));
+    let id = out.file_name().and_then(|s| s.to_str()).unwrap_or("campaign").to_string();
     let meta = CampaignMeta {
         id,
         spec: campaign.spec.clone(),
@@ -246,7 +245,7 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
             failed: 0,
         },
     };
-    let dir = CampaignDir::create(&a.out, &meta)?;
+    let dir = CampaignDir::create(&out, &meta)?;
     let reporter = Reporter::new(campaign.spec.runs, 0);
     let meta = run_missing(
         &dir,
@@ -260,7 +259,11 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
     if let Some(bar) = &reporter.bar {
         bar.finish();
     }
-    finish(&dir, &meta, a.json)
+    finish(&dir, &meta, a.json)?;
+    if !a.json && meta.counts.done > 0 {
+        summary(SummaryArgs { dir: dir.root().to_path_buf(), by: None, clopper_pearson: false, json: false })?;
+    }
+    Ok(())
 }
 
 fn open(dir: &Path) -> anyhow::Result<(CampaignDir, CampaignMeta, Campaign)> {
