@@ -221,15 +221,44 @@ fn finish(dir: &CampaignDir, meta: &CampaignMeta, json: bool) -> anyhow::Result<
     Ok(())
 }
 
+/// The line of a TOML spec where `field`'s last key is set, for error messages.
+fn line_of(text: &str, field: &str) -> Option<usize> {
+    let key = field.rsplit('.').next()?.split('[').next()?.trim();
+    if key.is_empty() {
+        return None;
+    }
+    text.lines()
+        .position(|l| {
+            let l = l.trim_start();
+            l.strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+                || l == format!("[{field}]")
+        })
+        .map(|i| i + 1)
+}
+
 fn run_new(a: RunArgs) -> anyhow::Result<()> {
     let n = threads(a.threads)?;
     let spec = read_spec(&a.spec)?;
-    let (campaign, source) = resolve(spec, &a.campaigns)?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{}", campaign.spec.name, now_unix_s())));
-    let id = out.file_name().and_then(|s| s.to_str()).unwrap_or("campaign").to_string();
+    let (campaign, source) = resolve(spec, &a.campaigns).map_err(|e| {
+        // Point at the line for TOML specs when the error names a field.
+        let located = e
+            .downcast_ref::<gauntlet_engine::ConfigError>()
+            .and_then(|c| {
+                let text = std::fs::read_to_string(&a.spec).ok()?;
+                let line = line_of(&text, &c.field)?;
+                Some(anyhow::anyhow!("{c} (line {line} of {})", a.spec.display()))
+            });
+        located.unwrap_or(e)
+    })?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-{}", campaign.spec.name, now_unix_s()))
+    });
+    let id = out
+        .file_name()
+        .and_then(|s| s.to_str())
+        .unwrap_or("campaign")
+        .to_string();
     let meta = CampaignMeta {
         id,
         spec: campaign.spec.clone(),
@@ -261,7 +290,12 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
     }
     finish(&dir, &meta, a.json)?;
     if !a.json && meta.counts.done > 0 {
-        summary(SummaryArgs { dir: dir.root().to_path_buf(), by: None, clopper_pearson: false, json: false })?;
+        summary(SummaryArgs {
+            dir: dir.root().to_path_buf(),
+            by: None,
+            clopper_pearson: false,
+            json: false,
+        })?;
     }
     Ok(())
 }
