@@ -275,19 +275,7 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
         },
     };
     let dir = CampaignDir::create(&out, &meta)?;
-    let reporter = Reporter::new(campaign.spec.runs, 0);
-    let meta = run_missing(
-        &dir,
-        meta,
-        &campaign,
-        n,
-        &cancel_flag(),
-        &reporter,
-        &fly_plan,
-    )?;
-    if let Some(bar) = &reporter.bar {
-        bar.finish();
-    }
+    let meta = fly_missing(&dir, meta, &campaign, n)?;
     finish(&dir, &meta, a.json)?;
     if !a.json && meta.counts.done > 0 {
         summary(SummaryArgs {
@@ -319,17 +307,31 @@ fn resume(a: ResumeArgs) -> anyhow::Result<()> {
         // A finished campaign directory is never modified.
         return finish(&dir, &meta, a.json);
     }
+    let meta = fly_missing(&dir, meta, &campaign, n)?;
+    finish(&dir, &meta, a.json)
+}
+
+/// Flies the runs `dir` is missing with progress reporting and Ctrl-C handling.
+fn fly_missing(
+    dir: &CampaignDir,
+    meta: CampaignMeta,
+    campaign: &Campaign,
+    threads: usize,
+) -> anyhow::Result<CampaignMeta> {
     let reporter = Reporter::new(campaign.spec.runs, meta.counts.done);
     let meta = run_missing(
-        &dir,
+        dir,
         meta,
-        &campaign,
-        n,
+        campaign,
+        threads,
         &cancel_flag(),
         &reporter,
         &fly_plan,
     )?;
-    finish(&dir, &meta, a.json)
+    if let Some(bar) = &reporter.bar {
+        bar.finish();
+    }
+    Ok(meta)
 }
 
 /// Every recorded row of a campaign, by run index.
