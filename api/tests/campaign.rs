@@ -250,6 +250,57 @@ fn kill_9_mid_campaign_then_resume_records_every_run_once() {
 }
 
 #[test]
+fn ctrl_c_stops_cleanly_keeping_finished_runs() {
+    let base = tmp("sigint");
+    let spec = short_spec(&base, 600);
+    let dir = base.join("c");
+    let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+        .args([
+            "campaign",
+            "run",
+            spec.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--threads",
+            "2",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while std::fs::read_dir(dir.join("runs")).map_or(0, |d| d.count()) == 0
+        && std::time::Instant::now() < deadline
+    {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SIGINT, as Ctrl-C sends it.
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "the run exits normally after Ctrl-C");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("campaign.json")).unwrap()).unwrap();
+    let kept = rows(&dir).len() as u64;
+    assert_eq!(meta["status"], "cancelled");
+    assert_eq!(
+        meta["counts"]["done"].as_u64().unwrap(),
+        kept,
+        "campaign.json counts what the parts hold"
+    );
+    assert!(kept > 0 && kept < 600, "{kept}");
+    // Every finished run was kept: resume flies only the rest.
+    assert!(gauntlet(&["campaign", "resume", dir.to_str().unwrap()])
+        .status
+        .success());
+    assert_eq!(rows(&dir).len(), 600);
+    std::fs::remove_dir_all(&base).ok();
+}
+
+#[test]
 fn summary_reports_success_with_intervals_grouped() {
     let base = tmp("summary");
     let spec = short_spec(&base, 12);
