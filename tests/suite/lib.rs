@@ -1,1 +1,1 @@
-//! Shared nothing: the acceptance suite lives in `suite/physics`.
+//! The acceptance suites live in the test targets `suite/physics` (issue #2) and `suite/control` (issue #3); this library is empty.
