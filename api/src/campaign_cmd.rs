@@ -10,7 +10,6 @@ use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use gauntlet_engine::campaign::spec::{Campaign, CampaignSpec, ScenarioSource};
 use gauntlet_engine::control::closed_loop::FlightSetup;
-use gauntlet_engine::control::scenario::Scenario;
 use gauntlet_engine::control::timeseries::Timeseries;
 use gauntlet_reports::{proportion, summarize, IntervalMethod};
 use serde_json::{json, Value};
@@ -129,10 +128,7 @@ pub fn resolve(mut spec: CampaignSpec, campaigns: &Path) -> anyhow::Result<(Camp
             if !path.exists() {
                 bail!("scenario: no scenario named `{name}` (looked for {}); use --campaigns DIR or an inline [scenario] table", path.display());
             }
-            (
-                Scenario::load_layered(&path, &|p| std::fs::read_to_string(p))?,
-                name.clone(),
-            )
+            (crate::scenario_file::load_scenario(&path)?, name.clone())
         }
         ScenarioSource::Inline(s) => ((**s).clone(), "inline".to_string()),
     };

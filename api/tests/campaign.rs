@@ -163,12 +163,9 @@ fn same_parquet_content_at_one_and_two_threads_and_replay_matches() {
     std::fs::remove_dir_all(&base).ok();
 }
 
-#[test]
-fn kill_9_mid_campaign_then_resume_records_every_run_once() {
-    let base = tmp("kill");
-    let spec = short_spec(&base, 600);
-    let dir = base.join("c");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+/// Starts `campaign run` on 2 threads and returns once its first complete part exists.
+fn run_until_first_part(spec: &Path, dir: &Path) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
         .args([
             "campaign",
             "run",
@@ -182,25 +179,29 @@ fn kill_9_mid_campaign_then_resume_records_every_run_once() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    // Wait for the first complete part, then kill without warning.
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    loop {
-        let parts = std::fs::read_dir(dir.join("runs")).map(|d| {
+    let complete_parts = || {
+        std::fs::read_dir(dir.join("runs")).map_or(0, |d| {
             d.filter(|e| {
                 e.as_ref()
-                    .unwrap()
-                    .path()
-                    .extension()
-                    .is_some_and(|x| x == "parquet")
+                    .is_ok_and(|e| e.path().extension().is_some_and(|x| x == "parquet"))
             })
             .count()
-        });
-        if parts.unwrap_or(0) >= 1 || std::time::Instant::now() > deadline {
-            break;
-        }
+        })
+    };
+    while complete_parts() == 0 && std::time::Instant::now() < deadline {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    child.kill().unwrap(); // SIGKILL
+    child
+}
+
+#[test]
+fn kill_9_mid_campaign_then_resume_records_every_run_once() {
+    let base = tmp("kill");
+    let spec = short_spec(&base, 600);
+    let dir = base.join("c");
+    let mut child = run_until_first_part(&spec, &dir);
+    child.kill().unwrap(); // SIGKILL, without warning
     child.wait().unwrap();
     let before = rows(&dir).len();
     assert!(
@@ -254,26 +255,7 @@ fn ctrl_c_stops_cleanly_keeping_finished_runs() {
     let base = tmp("sigint");
     let spec = short_spec(&base, 600);
     let dir = base.join("c");
-    let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-        .args([
-            "campaign",
-            "run",
-            spec.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--threads",
-            "2",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while std::fs::read_dir(dir.join("runs")).map_or(0, |d| d.count()) == 0
-        && std::time::Instant::now() < deadline
-    {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    let child = run_until_first_part(&spec, &dir);
     // SIGINT, as Ctrl-C sends it.
     assert!(Command::new("kill")
         .args(["-INT", &child.id().to_string()])
