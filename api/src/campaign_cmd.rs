@@ -423,15 +423,29 @@ const SUMMARY_METRICS: [&str; 8] = [
     "wall_time_ms",
 ];
 
+/// A metric of a row by name (NaN for a run without a report). Read from the
+/// fields directly: the summary calls this for every row and metric.
 fn metric(row: &RunRow, name: &str) -> f64 {
     if name == "wall_time_ms" {
         return row.wall_time_ms;
     }
-    row.report
-        .as_ref()
-        .and_then(|r| serde_json::to_value(r).ok())
-        .and_then(|v| v.get(name).and_then(Value::as_f64))
-        .unwrap_or(f64::NAN)
+    let Some(r) = &row.report else {
+        return f64::NAN;
+    };
+    match name {
+        "rrmse_pos_pct" => r.rrmse_pos_pct,
+        "rrmse_att_pct" => r.rrmse_att_pct,
+        "mae_z_m" => r.mae_z_m,
+        "max_cross_track_m" => r.max_cross_track_m,
+        "control_effort_n" => r.control_effort_n,
+        "nmauee_inner_pct" => r.nmauee_inner_pct,
+        "fdd_detect_s" => r.fdd_detect_s.unwrap_or(f64::NAN),
+        "h1_violation_s" => r.h1_violation_s,
+        "h2_violation_s" => r.h2_violation_s,
+        "h3_violation_s" => r.h3_violation_s,
+        "h4_violation_s" => r.h4_violation_s,
+        other => unreachable!("summary metric `{other}` has no accessor"),
+    }
 }
 
 fn group_key(row: &RunRow, by: &str) -> anyhow::Result<String> {
