@@ -13,8 +13,39 @@ use serde::{Deserialize, Serialize};
 
 use crate::config_error::{positive, ConfigError};
 
-/// Inputs of the network: ξ = [Φ (3), ω (3), v_B (3), v (4)] (eq. 27).
+/// Inputs of the network at most: ξ = [Φ (3), ω (3), v_B (3), v (4)] (eq. 27).
 pub const NN_INPUTS: usize = 13;
+
+/// Inputs of the network without the control v.
+const NN_STATE_INPUTS: usize = 9;
+
+/// Which control the network sees as the v of ξ (eq. 27).
+///
+/// The paper feeds v itself. At a 100 Hz control period that is an algebraic
+/// loop v → Ŵᵀμ(ξ(v)) → v through one period's delay, and it limit-cycles:
+/// in S1 at 40–50 s F_T alternates between ≈ 700 N and ≈ 3800 N every period
+/// (the motors cannot follow, so the true U alternates with it). With sensor
+/// noise v is also the network's noisiest input (it carries the position and
+/// rate noise times the gains K, ≈ 10 % of m g in S3). Measured in S3 (seed 0,
+/// with the vertical navigation filter): `raw` NMAUEE(U) 26.6 %, RRMSE(Φ)
+/// 1.42 %; `motor_lag` 26.9 %, 1.52 %; `none` 24.0 %, 1.36 %, MAE(z) 0.086 m
+/// vs 0.113 m — lower NMAUEE, RRMSE(Φ) and MAE(z) on every seed 0–4, so
+/// `none` is the default (a deviation from eq. 27, README "Choices"). Its cost:
+/// a state-only network cannot model the control-dependent effect of a fault
+/// the allocation ignores, so static allocation (Table 4 SCA) loses the vehicle
+/// on some seeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NetworkControlInput {
+    /// ξ = [Φ, ω, v_B]: the network models U as a function of the state only.
+    #[default]
+    None,
+    /// v through a first-order lag of `control_input_lag_s` (the thrust the
+    /// motors actually develop): eq. 27 without the algebraic loop.
+    MotorLag,
+    /// The applied v of the previous period, as eq. 27.
+    Raw,
+}
 
 /// Gains of the inner loop. Defaults: Table 1, and our values where it is silent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -36,7 +67,8 @@ pub struct InnerLoopGains {
     pub k_d: f64,
     /// σ_W of the e-modification (eq. 39a). Not in Table 1 (ours): 0.02. The
     /// weights settle near |μ|/σ_W at most; smaller values let the network
-    /// carry more of U (NMAUEE falls from 44 % at 0.5 to 32 % at 0.02 in S3)
+    /// carry more of U (NMAUEE fell from 44 % at 0.5 to 32 % at 0.02 in S3,
+    /// measured before the navigation filter and the state-only network input)
     /// while the noise-driven leakage still keeps Ŵ bounded.
     pub sigma_w: f64,
     /// σ_DM of the e-modification (eq. 39b). Not in Table 1 (ours): 0.5; eq.
@@ -49,6 +81,10 @@ pub struct InnerLoopGains {
     /// λ_s·k_s times the position noise, ≈ 0.36 m/s at 0.1 m) tracks altitude
     /// better but leaves more of U to the network.
     pub epsilon_e: [f64; 4],
+    /// The v the network sees (eq. 27; see [`NetworkControlInput`]). Ours: none.
+    pub network_control_input: NetworkControlInput,
+    /// Time constant of the `motor_lag` input \[s\] (the motor's, ≈ 0.04 s, DESIGN.md §2).
+    pub control_input_lag_s: f64,
     /// N_n, neurons (§4: 30).
     pub neurons: usize,
     /// RBF centres are drawn uniformly in [−c, c] (§4: 1).
@@ -70,6 +106,8 @@ impl Default for InnerLoopGains {
             sigma_w: 0.02,
             sigma_dm: 0.5,
             epsilon_e: [0.2; 4],
+            network_control_input: NetworkControlInput::None,
+            control_input_lag_s: 0.04,
             neurons: 30,
             center_range: 1.0,
             width_range: [1.1, 2.2],
@@ -94,6 +132,7 @@ impl InnerLoopGains {
         for (i, e) in self.epsilon_e.iter().enumerate() {
             positive(&format!("epsilon_e[{i}]"), *e)?;
         }
+        positive("control_input_lag_s", self.control_input_lag_s)?;
         if self.neurons == 0 {
             return Err(ConfigError::new("neurons", "must be at least 1"));
         }
@@ -241,7 +280,9 @@ impl ZScore {
 pub struct InnerLoop {
     gains: InnerLoopGains,
     model: NominalModel,
-    /// RBF centres, row-major N_n × 13 (ELM: drawn once, fixed).
+    /// Inputs in ξ: 13 with v, 9 without.
+    input_dim: usize,
+    /// RBF centres, row-major N_n × `input_dim` (ELM: drawn once, fixed).
     centers: Vec<f64>,
     /// 1/(2σ_i²) per neuron.
     inv_two_sigma2: Vec<f64>,
@@ -255,8 +296,10 @@ pub struct InnerLoop {
     /// γ of the modified tracking error (eq. 33).
     gamma_mte: Vector4<f64>,
     zscore: ZScore,
-    /// Last applied virtual control v (network input).
+    /// Last applied virtual control v.
     v_applied: Vector4<f64>,
+    /// The v of ξ ([`NetworkControlInput`]).
+    v_network: Vector4<f64>,
     started: bool,
     // Quantities of the current period, kept for `advance`.
     work: Work,
@@ -298,7 +341,11 @@ impl InnerLoop {
     pub fn new<R: Rng + ?Sized>(gains: &InnerLoopGains, model: NominalModel, rng: &mut R) -> Self {
         let n = gains.neurons;
         let c = gains.center_range;
-        let centers = (0..n * NN_INPUTS).map(|_| rng.gen_range(-c..=c)).collect();
+        let input_dim = match gains.network_control_input {
+            NetworkControlInput::None => NN_STATE_INPUTS,
+            NetworkControlInput::MotorLag | NetworkControlInput::Raw => NN_INPUTS,
+        };
+        let centers = (0..n * input_dim).map(|_| rng.gen_range(-c..=c)).collect();
         let [lo, hi] = gains.width_range;
         let inv_two_sigma2 = (0..n)
             .map(|_| {
@@ -330,6 +377,7 @@ impl InnerLoop {
         Self {
             gains: gains.clone(),
             model,
+            input_dim,
             centers,
             inv_two_sigma2,
             weights: vec![0.0; n * 4],
@@ -339,6 +387,7 @@ impl InnerLoop {
             gamma_mte: Vector4::zeros(),
             zscore: ZScore::new(mean, std),
             v_applied: Vector4::new(w_hover, 0.0, 0.0, 0.0),
+            v_network: Vector4::new(w_hover, 0.0, 0.0, 0.0),
             started: false,
             work: Work {
                 mu: vec![0.0; n],
@@ -373,7 +422,8 @@ impl InnerLoop {
         // Eq. 34 and DESIGN.md §3.6: e_c = s_m − k_s s_s.
         let s_m = s - self.gamma_mte;
         let e_c = s_m - g.k_s * s_s;
-        // Eq. 27 on the z-scored input ξ = [Φ, ω, v_B, v].
+        // Eq. 27 on the z-scored input ξ = [Φ, ω, v_B, v]; the RBFs read its
+        // first `input_dim` entries (v only when the network is given one).
         let raw = [
             m.euler_rad.x,
             m.euler_rad.y,
@@ -384,16 +434,17 @@ impl InnerLoop {
             m.velocity_b_m_s.x,
             m.velocity_b_m_s.y,
             m.velocity_b_m_s.z,
-            self.v_applied[0],
-            self.v_applied[1],
-            self.v_applied[2],
-            self.v_applied[3],
+            self.v_network[0],
+            self.v_network[1],
+            self.v_network[2],
+            self.v_network[3],
         ];
         let mut xi = [0.0; NN_INPUTS];
         self.zscore.push_and_normalise(&raw, &mut xi);
         let mut delta_hat = Vector4::zeros();
         for i in 0..g.neurons {
-            let c = &self.centers[i * NN_INPUTS..(i + 1) * NN_INPUTS];
+            let d = self.input_dim;
+            let c = &self.centers[i * d..(i + 1) * d];
             let d2: f64 = c
                 .iter()
                 .zip(&xi)
@@ -456,6 +507,14 @@ impl InnerLoop {
                 * g.k_d
                 * (ec * (ec / g.epsilon_e[j]).tanh() - g.sigma_dm * ec.abs() * self.d_m[j]);
         }
+        self.v_network = match g.network_control_input {
+            NetworkControlInput::None => self.v_network,
+            NetworkControlInput::MotorLag => {
+                let a = dt / (g.control_input_lag_s + dt);
+                self.v_network + a * (v - self.v_network)
+            }
+            NetworkControlInput::Raw => *v,
+        };
         self.v_applied = *v;
     }
 

@@ -18,6 +18,7 @@ use crate::control::cancdo::{
     wrap_angle, InnerLoop, InnerMeasurement, InnerReference, NominalModel,
 };
 use crate::control::fdd::{AttitudeRows, Fdd, FddInputs};
+use crate::control::navigation::VerticalFilter;
 use crate::control::outer::{CommandFilter, OuterLoop};
 use crate::control::report::{FlightOutcome, FlightReport};
 use crate::control::safety::{self, FilterOutcome, SafetyFilter, SafetyInputs};
@@ -161,6 +162,7 @@ impl FlightSetup {
         let mut theta_filter = CommandFilter::new(0.0, c.outer.filter_zeta, c.outer.filter_omega_n);
         let motor_params = &self.nominal_vehicle.params.motor;
         let mut fdd = self.fdd0.clone();
+        let mut vertical_nav = VerticalFilter::new(&c.navigation);
         let mut allocator = Allocator::new(self.g.clone(), c.min_rotor_thrust_n, self.u_max);
         // Checked in `new`; built per flight because the solver keeps per-flight state.
         let mut filter = if sc.safety.enabled {
@@ -225,12 +227,26 @@ impl FlightSetup {
                 meas.euler_rad.y,
                 meas.euler_rad.z,
             );
+            // z̈ over the interval just flown as the inner loop models it (eq. 24's
+            // fourth row with Û_z, eq. 74c), for the vertical navigation filter.
+            let z_accel = prev.as_ref().map_or(0.0, |p| {
+                let model = self.nominal.f(&p.x_dot_meas)
+                    + self.nominal.b(p.x_meas[0], p.x_meas[1]) * p.v_applied
+                    + p.u_hat;
+                model[3]
+            });
+            let (z_m, z_rate_m_s) = vertical_nav.update(
+                z_accel,
+                inner_dt,
+                meas.position_ned_m.z,
+                meas.velocity_ned_m_s.z,
+            );
             let inner_meas = InnerMeasurement {
                 euler_rad: meas.euler_rad,
                 body_rates_rad_s: meas.body_rates_rad_s,
                 velocity_b_m_s: r_meas.inverse_transform_vector(&meas.velocity_ned_m_s),
-                z_m: meas.position_ned_m.z,
-                z_rate_m_s: meas.velocity_ned_m_s.z,
+                z_m,
+                z_rate_m_s,
             };
             let x_dot_meas = inner_meas.x_dot();
             // FDD (Algorithm 1) on the interval just flown with the previous commands u.

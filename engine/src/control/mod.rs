@@ -6,6 +6,7 @@ pub mod allocation;
 pub mod cancdo;
 pub mod closed_loop;
 pub mod fdd;
+pub mod navigation;
 pub mod outer;
 pub mod report;
 pub mod safety;

@@ -8,6 +8,7 @@ use crate::config_error::{finite, non_negative, positive, ConfigError};
 use crate::control::allocation::AllocationMode;
 use crate::control::cancdo::InnerLoopGains;
 use crate::control::fdd::FddConfig;
+use crate::control::navigation::NavigationConfig;
 use crate::control::outer::{OuterLaw, OuterLoopGains};
 use crate::control::safety::SafetyConfig;
 use crate::control::trajectory::{TrajectorySpec, PAPER_LOOP_DURATION_S};
@@ -98,6 +99,8 @@ pub struct ControllerConfig {
     pub outer: OuterLoopGains,
     /// FDD settings (Table 1's λ_m, λ_f).
     pub fdd: FddConfig,
+    /// The vertical navigation filter before the inner loop (ours, navigation.rs).
+    pub navigation: NavigationConfig,
     /// Inner loop, FDD and safety filter rate \[Hz\] (DESIGN.md §2: 100).
     pub inner_rate_hz: f64,
     /// Outer loop rate \[Hz\] (DESIGN.md §2: 50).
@@ -117,6 +120,7 @@ impl Default for ControllerConfig {
             inner: InnerLoopGains::default(),
             outer: OuterLoopGains::default(),
             fdd: FddConfig::default(),
+            navigation: NavigationConfig::default(),
             inner_rate_hz: 100.0,
             outer_rate_hz: 50.0,
             min_rotor_thrust_n: 0.0,
@@ -229,6 +233,9 @@ impl ControllerConfig {
         self.inner.validate().map_err(|e| e.within("inner"))?;
         self.outer.validate().map_err(|e| e.within("outer"))?;
         self.fdd.validate().map_err(|e| e.within("fdd"))?;
+        self.navigation
+            .validate()
+            .map_err(|e| e.within("navigation"))?;
         positive("inner_rate_hz", self.inner_rate_hz)?;
         positive("outer_rate_hz", self.outer_rate_hz)?;
         non_negative("min_rotor_thrust_n", self.min_rotor_thrust_n)?;

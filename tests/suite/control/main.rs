@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use gauntlet_engine::control::cancdo::NetworkControlInput;
 use gauntlet_engine::control::closed_loop::FlightSetup;
 use gauntlet_engine::control::report::{FlightOutcome, FlightReport};
 use gauntlet_engine::control::scenario::Scenario;
@@ -39,6 +40,44 @@ fn s3_completes_within_the_issue_bounds() {
     assert!(r.rrmse_pos_pct < 1.0, "RRMSE(p) = {}", r.rrmse_pos_pct);
     assert!(r.rrmse_att_pct < 5.0, "RRMSE(Φ) = {}", r.rrmse_att_pct);
     assert!(r.mae_z_m < 0.5, "MAE(z) = {}", r.mae_z_m);
+    assert!(
+        r.nmauee_inner_pct < 25.0,
+        "NMAUEE(U) = {}",
+        r.nmauee_inner_pct
+    );
+}
+
+/// Largest mean |ΔF_T| between consecutive control periods over any 1 s window.
+fn worst_thrust_chatter_n(ts: &Timeseries) -> f64 {
+    let ft = ts.column("ft_cmd_n").unwrap();
+    ft.windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .collect::<Vec<_>>()
+        .chunks(100)
+        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_network_fed_its_own_v_limit_cycles_and_the_default_inputs_do_not() {
+    // S1 has no noise: any period-to-period alternation of F_T is the loop's own.
+    // Eq. 27's raw v closes v → Ŵᵀμ(ξ(v)) → v through one period; at 40–50 s
+    // F_T alternates between ≈ 700 N and ≈ 3800 N (cancdo.rs, NetworkControlInput).
+    let chatter = |input: NetworkControlInput| {
+        let mut sc = scenario("s1.toml");
+        sc.controller.inner.network_control_input = input;
+        let mut ts = Timeseries::new(18);
+        let r = FlightSetup::new(&sc).unwrap().fly(0, Some(&mut ts));
+        assert_eq!(r.outcome, FlightOutcome::Completed, "{input:?}");
+        worst_thrust_chatter_n(&ts)
+    };
+    let raw = chatter(NetworkControlInput::Raw);
+    let lagged = chatter(NetworkControlInput::MotorLag);
+    let none = chatter(NetworkControlInput::None);
+    // Hover thrust is ≈ 3300 N: 1000 N per period is a limit cycle, 100 N is not.
+    assert!(raw > 1000.0, "raw v: {raw} N");
+    assert!(lagged < 100.0, "motor-lagged v: {lagged} N");
+    assert!(none < 100.0, "no v: {none} N");
 }
 
 #[test]
@@ -74,25 +113,37 @@ fn eso_pd_beats_pd_on_horizontal_tracking_as_table3_reports() {
 
 #[test]
 fn dca_beats_sca_on_attitude_and_effort_as_table4_reports() {
-    let dca = fly("s3.toml", 0);
-    let sca = fly("s3-sca.toml", 0);
-    assert_eq!(
-        sca.outcome,
-        FlightOutcome::Completed,
-        "{}",
-        sca.outcome_detail
-    );
+    // Static allocation ignores the faults, so the rotors' lost thrust is left
+    // to the network and the DO; with the state-only network input (cancdo.rs,
+    // NetworkControlInput) SCA loses the vehicle on some seeds (seed 0: tilt
+    // past 90° at ≈ 130 s, README). DCA must complete on every seed, beat SCA
+    // on RRMSE(Φ) and CE wherever SCA completes, and SCA must complete on
+    // most seeds so the comparison is not vacuous.
+    let mut sca_completed = 0;
+    for seed in 0..4 {
+        let dca = fly("s3.toml", seed);
+        let sca = fly("s3-sca.toml", seed);
+        assert_eq!(dca.outcome, FlightOutcome::Completed, "seed {seed}");
+        if sca.outcome != FlightOutcome::Completed {
+            continue;
+        }
+        sca_completed += 1;
+        assert!(
+            dca.rrmse_att_pct < sca.rrmse_att_pct,
+            "seed {seed}: {} vs {}",
+            dca.rrmse_att_pct,
+            sca.rrmse_att_pct
+        );
+        assert!(
+            dca.control_effort_n < sca.control_effort_n,
+            "seed {seed}: {} vs {}",
+            dca.control_effort_n,
+            sca.control_effort_n
+        );
+    }
     assert!(
-        dca.rrmse_att_pct < sca.rrmse_att_pct,
-        "{} vs {}",
-        dca.rrmse_att_pct,
-        sca.rrmse_att_pct
-    );
-    assert!(
-        dca.control_effort_n < sca.control_effort_n,
-        "{} vs {}",
-        dca.control_effort_n,
-        sca.control_effort_n
+        sca_completed >= 3,
+        "SCA completed {sca_completed} of 4 seeds"
     );
 }
 
