@@ -23,7 +23,8 @@ use crate::wind::WindConfig;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// RK4 step \[s\]. 5 ms by default: see README, "Choice of step".
+    /// RK4 step \[s\]. 10 ms by default, one step per control period: see
+    /// README, "Choice of step" (metrics move < 0.5 % when it halves).
     pub dt_s: f64,
     /// Turbulence update interval \[s\], a whole multiple of `dt_s`; the Dryden
     /// sample is held in between, so halving `dt_s` leaves the gust field the same.
@@ -53,7 +54,7 @@ pub struct Envelope {
 impl Default for PlantConfig {
     fn default() -> Self {
         Self {
-            dt_s: 0.005,
+            dt_s: 0.01,
             turbulence_dt_s: 0.01,
             options: ModelOptions::default(),
             envelope: Envelope::default(),

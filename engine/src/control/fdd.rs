@@ -438,9 +438,6 @@ impl Fdd {
                 );
             }
         }
-        if !self.n_diagonal {
-            mirror_upper(&mut self.n_mat, n);
-        }
         self.guard_n();
         // The paper clamps the estimates (after the whole step, so the step itself
         // is the exact batch RLS above).
@@ -579,22 +576,48 @@ fn rls_forget(n_mat: &mut [f64], lambda: f64) {
     }
 }
 
-/// One dense row φᵀ α = y of the RLS (unit weight). `n_mat` is column-major
-/// (dim = `alpha.len()`), and only its upper triangle (row ≤ column) is read
-/// and written: N is symmetric, so this halves the work, and [`mirror_upper`]
-/// restores the lower triangle once per step (N stays exactly symmetric).
-/// `h` is scratch.
-fn rls_dense_row(n_mat: &mut [f64], alpha: &mut [f64], phi: &[f64], y: f64, h: &mut [f64]) {
-    let n = alpha.len();
-    // h = P φ from the upper triangle: column b holds P[0..=b, b].
-    h.fill(0.0);
-    for b in 0..n {
-        let col = &n_mat[b * n..b * n + b + 1];
-        let pb = phi[b];
-        for (ha, &pa) in h[..=b].iter_mut().zip(col) {
-            *ha += pa * pb; // P[a, b] φ_b, a ≤ b
+/// Calls `$kernel(n, ...)` with `n` a compile-time constant for the common
+/// rotor counts, so LLVM unrolls and vectorises the length-n column loops (the
+/// FDD was 40 % of a flight's instructions with a runtime n), and with the
+/// runtime `n` otherwise. The arithmetic, and so every result, is the same.
+macro_rules! with_const_n {
+    ($n:expr, $kernel:ident($($arg:expr),*)) => {
+        match $n {
+            4 => $kernel(4, $($arg),*),
+            6 => $kernel(6, $($arg),*),
+            8 => $kernel(8, $($arg),*),
+            12 => $kernel(12, $($arg),*),
+            18 => $kernel(18, $($arg),*),
+            n => $kernel(n, $($arg),*),
         }
-        h[b] += dot(&col[..b], &phi[..b]); // P[b, a] φ_a = P[a, b] φ_a, a < b
+    };
+}
+
+/// One dense row φᵀ α = y of the RLS (unit weight) on the full, column-major
+/// N (dim = `alpha.len()`). Every loop runs down a whole contiguous column, so
+/// it vectorises; each entry's correction is written (h_a h_b)/s, a product
+/// symmetric in its indices, so a symmetric N stays exactly symmetric with no
+/// mirroring. `h` is scratch.
+fn rls_dense_row(n_mat: &mut [f64], alpha: &mut [f64], phi: &[f64], y: f64, h: &mut [f64]) {
+    with_const_n!(alpha.len(), dense_row_kernel(n_mat, alpha, phi, y, h))
+}
+
+#[inline(always)]
+fn dense_row_kernel(
+    n: usize,
+    n_mat: &mut [f64],
+    alpha: &mut [f64],
+    phi: &[f64],
+    y: f64,
+    h: &mut [f64],
+) {
+    let (n_mat, alpha, phi, h) = (&mut n_mat[..n * n], &mut alpha[..n], &phi[..n], &mut h[..n]);
+    // h = N φ, column by column.
+    h.fill(0.0);
+    for (col, &pb) in n_mat.chunks_exact(n).zip(phi.iter()) {
+        for (ha, &pa) in h.iter_mut().zip(col) {
+            *ha += pa * pb;
+        }
     }
     let s = 1.0 + dot(phi, h);
     let e = y - dot(phi, alpha);
@@ -603,19 +626,17 @@ fn rls_dense_row(n_mat: &mut [f64], alpha: &mut [f64], phi: &[f64], y: f64, h: &
     for (a, &ha) in alpha.iter_mut().zip(h.iter()) {
         *a += ha * ge;
     }
-    // P ← P − h hᵀ / s (upper triangle).
-    for b in 0..n {
-        let hb = h[b] * inv_s;
-        let col = &mut n_mat[b * n..b * n + b + 1];
-        for (pa, &ha) in col.iter_mut().zip(&h[..=b]) {
-            *pa -= ha * hb;
+    // N ← N − h hᵀ / s.
+    for (col, &hb) in n_mat.chunks_exact_mut(n).zip(h.iter()) {
+        for (pa, &ha) in col.iter_mut().zip(h.iter()) {
+            *pa -= (ha * hb) * inv_s;
         }
     }
 }
 
-/// One motor row c α_j = y (φ = c e_j) of the RLS, on the upper triangle of
-/// `n_mat` like [`rls_dense_row`]; `col` is scratch. When `diagonal`, N is
-/// known to be diagonal and only N_jj changes.
+/// One motor row c α_j = y (φ = c e_j) of the RLS, on the full N like
+/// [`rls_dense_row`]; `col` is scratch. When `diagonal`, N is known to be
+/// diagonal and only N_jj changes.
 fn rls_unit_row(
     n_mat: &mut [f64],
     alpha: &mut [f64],
@@ -634,33 +655,32 @@ fn rls_unit_row(
         n_mat[j * n + j] = njj / s; // N_jj − c² N_jj²/s, without the cancellation
         return;
     }
-    // Column j = P e_j: P[a, j] from column j for a ≤ j, from row j beyond.
-    col[..=j].copy_from_slice(&n_mat[j * n..j * n + j + 1]);
-    for a in j + 1..n {
-        col[a] = n_mat[a * n + j];
-    }
-    let ge = c * e / s;
+    with_const_n!(
+        n,
+        unit_row_kernel(n_mat, alpha, j, c * e / s, c * c / s, col)
+    )
+}
+
+/// α ← α + ge N e_j, N ← N − k (N e_j)(N e_j)ᵀ.
+#[inline(always)]
+fn unit_row_kernel(
+    n: usize,
+    n_mat: &mut [f64],
+    alpha: &mut [f64],
+    j: usize,
+    ge: f64,
+    k: f64,
+    col: &mut [f64],
+) {
+    let (n_mat, alpha, col) = (&mut n_mat[..n * n], &mut alpha[..n], &mut col[..n]);
+    // N e_j is column j.
+    col.copy_from_slice(&n_mat[j * n..(j + 1) * n]);
     for (a, &ca) in alpha.iter_mut().zip(col.iter()) {
         *a += ca * ge;
     }
-    // P ← P − c² col colᵀ / s (upper triangle).
-    let k = c * c / s;
-    for b in 0..n {
-        let kb = k * col[b];
-        if kb != 0.0 {
-            let pcol = &mut n_mat[b * n..b * n + b + 1];
-            for (pa, &ca) in pcol.iter_mut().zip(&col[..=b]) {
-                *pa -= ca * kb;
-            }
-        }
-    }
-}
-
-/// Copies the upper triangle of the column-major `n_mat` onto the lower one.
-fn mirror_upper(n_mat: &mut [f64], n: usize) {
-    for b in 0..n {
-        for a in 0..b {
-            n_mat[a * n + b] = n_mat[b * n + a];
+    for (pcol, &cb) in n_mat.chunks_exact_mut(n).zip(col.iter()) {
+        for (pa, &ca) in pcol.iter_mut().zip(col.iter()) {
+            *pa -= (ca * cb) * k;
         }
     }
 }
@@ -964,7 +984,7 @@ mod tests {
     }
 
     /// One step of the sequential RLS core exactly as `update` runs it (forget,
-    /// 4 dense rows, N unit rows, mirror), without clamp or guard.
+    /// 4 dense rows, N unit rows), without clamp or guard.
     #[allow(clippy::too_many_arguments)]
     fn sequential_rls(
         n_mat: &mut [f64],
@@ -989,7 +1009,6 @@ mod tests {
         for j in 0..n {
             rls_unit_row(n_mat, alpha, j, c[j], y_m[j], &mut col, diagonal);
         }
-        mirror_upper(n_mat, n);
     }
 
     #[test]

@@ -148,6 +148,41 @@ fn dca_beats_sca_on_attitude_and_effort_as_table4_reports() {
 }
 
 #[test]
+fn halving_the_plant_step_moves_the_s3_metrics_by_under_1_percent() {
+    // DESIGN.md §8: the step is a choice justified by metrics moving < 1 % when
+    // it halves. The default is one RK4 step per 10 ms control period; the
+    // turbulence is held for 10 ms either way, so both fly the same gust field.
+    let mut coarse = scenario("s3.toml");
+    assert_eq!(coarse.plant.dt_s, 0.01);
+    let mut fine = coarse.clone();
+    fine.plant.dt_s = coarse.plant.dt_s / 2.0;
+    coarse.name = "coarse".into();
+    let a = FlightSetup::new(&coarse).unwrap().fly(0, None);
+    let b = FlightSetup::new(&fine).unwrap().fly(0, None);
+    assert_eq!(a.outcome, FlightOutcome::Completed);
+    assert_eq!(b.outcome, FlightOutcome::Completed);
+    for (name, x, y) in [
+        ("mae_x_m", a.mae_x_m, b.mae_x_m),
+        ("mae_y_m", a.mae_y_m, b.mae_y_m),
+        ("mae_z_m", a.mae_z_m, b.mae_z_m),
+        ("rrmse_att_pct", a.rrmse_att_pct, b.rrmse_att_pct),
+        ("rrmse_pos_pct", a.rrmse_pos_pct, b.rrmse_pos_pct),
+        ("nmauee_inner_pct", a.nmauee_inner_pct, b.nmauee_inner_pct),
+        ("control_effort_n", a.control_effort_n, b.control_effort_n),
+        (
+            "max_cross_track_m",
+            a.max_cross_track_m,
+            b.max_cross_track_m,
+        ),
+    ] {
+        assert!(
+            (x / y - 1.0).abs() < 0.01,
+            "{name}: {x} at 10 ms vs {y} at 5 ms"
+        );
+    }
+}
+
+#[test]
 fn same_scenario_and_seed_give_bit_identical_reports() {
     let setup = FlightSetup::new(&scenario("s3.toml")).unwrap();
     let a = serde_json::to_string(&setup.fly(7, None)).unwrap();

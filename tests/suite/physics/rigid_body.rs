@@ -21,13 +21,14 @@ fn rotors_off_free_fall_at_g() {
     };
     let mut state = state_at(&plant, body, &[0.0; 18], &env);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    for _ in 0..400 {
+    let t: f64 = 2.0;
+    let steps = (t / plant.config.dt_s).round() as usize;
+    for _ in 0..steps {
         assert!(plant
             .step(&mut state, &env, &[0.0; 18], &mut rng)
             .is_flying());
     }
     // After 2 s: z = −1000 + ½ g t², v_z = g t (exact for RK4 on a constant acceleration).
-    let t: f64 = 2.0;
     let g = 9.80665;
     assert!((state.body.position_ned.z - (-1000.0 + 0.5 * g * t * t)).abs() < 1e-9);
     assert!((state.velocity_ned() - Vector3::new(0.0, 0.0, g * t)).norm() < 1e-9);
@@ -65,7 +66,7 @@ fn tumble_conserves_invariants(omega: [f64; 18]) {
     };
     let (l0, e0) = (momentum(&state), energy(&state));
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    for _ in 0..2000 {
+    for _ in 0..(10.0 / plant.config.dt_s).round() as usize {
         assert!(plant
             .step(&mut state, &env, &[0.0; 18], &mut rng)
             .is_flying());
