@@ -20,6 +20,22 @@
 use nalgebra::{DMatrix, Vector4};
 use serde::{Deserialize, Serialize};
 
+/// Calls `$kernel(n, ...)` with `n` a compile-time constant for the common
+/// rotor counts, so LLVM unrolls and vectorises the length-n loops, and with
+/// the runtime `n` otherwise. The arithmetic, and so every result, is the same.
+macro_rules! with_const_n {
+    ($n:expr, $kernel:ident($($arg:expr),*)) => {
+        match $n {
+            4 => $kernel(4, $($arg),*),
+            6 => $kernel(6, $($arg),*),
+            8 => $kernel(8, $($arg),*),
+            12 => $kernel(12, $($arg),*),
+            18 => $kernel(18, $($arg),*),
+            n => $kernel(n, $($arg),*),
+        }
+    };
+}
+
 use crate::config_error::{finite, non_negative, positive, ConfigError};
 use crate::vehicle::MotorParams;
 
@@ -226,13 +242,19 @@ pub struct Fdd {
     median_drag: f64,
     /// α̂_j, in \[0, 1\].
     alpha: Vec<f64>,
-    /// N (eq. 54), N_R×N_R column-major, symmetric.
-    n_mat: Vec<f64>,
-    /// Whether N is diagonal (true until an attitude row couples the rotors);
-    /// then a motor row touches one entry of N.
-    n_diagonal: bool,
-    /// Scratch: a column of N, a dense row φ, N φ, sort buffer for the median.
-    scratch_col: Vec<f64>,
+    /// Y = N⁻¹, the information matrix of eq. 54, N_R×N_R column-major,
+    /// symmetric: the RLS runs in information form (see [`Fdd::update`]).
+    y_mat: Vec<f64>,
+    /// diag N after the last step, when `n_diag_known` (the wind-up guard reads it).
+    n_diag: Vec<f64>,
+    /// False when a Gershgorin bound showed no N_jj can exceed `rls_n_max`, so
+    /// diag N was not formed.
+    n_diag_known: bool,
+    /// Scratch: Y's Cholesky factor L, then L⁻¹ (both lower, column-major),
+    /// the gradient Σ φ_i e_i, a dense row φ, sort buffer for the median.
+    scratch_l: Vec<f64>,
+    scratch_linv: Vec<f64>,
+    scratch_g: Vec<f64>,
     scratch_phi: Vec<f64>,
     scratch_sort: Vec<f64>,
 }
@@ -288,9 +310,9 @@ impl Fdd {
             .map(|&w| (k1 * w + k2 * drag_init * w * w) / k3)
             .collect();
         let n = rotor_count;
-        let mut n_mat = vec![0.0; n * n];
+        let mut y_mat = vec![0.0; n * n];
         for j in 0..n {
-            n_mat[j * n + j] = cfg.rls_n0;
+            y_mat[j * n + j] = 1.0 / cfg.rls_n0;
         }
         Ok(Self {
             k1,
@@ -311,9 +333,12 @@ impl Fdd {
             current_prev,
             median_drag: drag_init,
             alpha: vec![1.0; n],
-            n_mat,
-            n_diagonal: true,
-            scratch_col: vec![0.0; n],
+            y_mat,
+            n_diag: vec![cfg.rls_n0; n],
+            n_diag_known: true,
+            scratch_l: vec![0.0; n * n],
+            scratch_linv: vec![0.0; n * n],
+            scratch_g: vec![0.0; n],
             scratch_phi: vec![0.0; n],
             scratch_sort: vec![0.0; n],
         })
@@ -352,18 +377,18 @@ impl Fdd {
 
     /// One FDD sample (Algorithm 1, lines 7–23).
     ///
-    /// Stage 2 applies the batch RLS (53)–(54) as rank-1 updates. With
+    /// Stage 2 applies the batch RLS (53)–(54) in information form. With
     /// N̄ = N(k−1)/λ, eq. 54 reads N(k) = N̄ − N̄ M (I + Mᵀ N̄ M)⁻¹ Mᵀ N̄ (pull λ out
     /// of the inverse), i.e. by the matrix inversion lemma
     /// N(k)⁻¹ = λ N(k−1)⁻¹ + Σ_i φ_i φ_iᵀ over the rows φ_iᵀ of Φ = Mᵀ; and eq. 53
-    /// gives N(k)⁻¹ α̂(k) = λ N(k−1)⁻¹ α̂(k−1) + Σ_i φ_i ȳ_i. Starting from
-    /// P = N̄ and applying, row by row, g = P φ/(1 + φᵀ P φ),
-    /// α̂ ← α̂ + g (ȳ_i − φᵀ α̂), P ← P − g φᵀ P, gives P⁻¹ ← P⁻¹ + φ φᵀ and
-    /// P⁻¹ α̂ ← P⁻¹ α̂ + φ ȳ_i each time, so after all rows both sums are the
-    /// batch ones: the same N(k) and α̂(k), provided the forgetting is applied
-    /// once per step (not per row) and α̂ is clamped to \[0, 1\] only after the
-    /// last row. A motor row is c e_jᵀ with c = −k2 d̄ ω̂_j², so its update costs
-    /// one column of N.
+    /// gives N(k)⁻¹ α̂(k) = λ N(k−1)⁻¹ α̂(k−1) + Σ_i φ_i ȳ_i, i.e.
+    /// α̂(k) = α̂(k−1) + N(k) Σ_i φ_i (ȳ_i − φ_iᵀ α̂(k−1)). So the filter keeps
+    /// Y = N⁻¹: Y ← λ Y, Y += φ φᵀ per attitude row, Y_jj += c² per motor row
+    /// (c e_jᵀ with c = −k2 d̄ ω̂_j², so one entry), then one Cholesky
+    /// solve for the step of α̂. That is the batch (53)–(54) exactly, at
+    /// ≈ n³/3 + 5 n² flops instead of the 22 n² of a rank-1 update per row
+    /// (the FDD was 40 % of a flight's instructions). α̂ is clamped to
+    /// \[0, 1\] after the step.
     ///
     /// # Panics
     /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
@@ -394,8 +419,10 @@ impl Fdd {
         // ---- Algorithm 1 line 20: d̄ = median_j x̂2_j.
         self.median_drag = median(&self.x2, &mut self.scratch_sort).max(self.median_floor);
 
-        // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23.
-        rls_forget(&mut self.n_mat, self.lambda_f);
+        // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23, in information form.
+        let lambda = self.lambda_f;
+        self.y_mat.iter_mut().for_each(|v| *v *= lambda);
+        self.scratch_g.fill(0.0);
         if let Some(rows) = &inputs.attitude_rows {
             for i in 0..4 {
                 for j in 0..n {
@@ -403,14 +430,11 @@ impl Fdd {
                 }
                 let y = rows.target[i];
                 if self.scratch_phi.iter().all(|v| v.is_finite()) && y.is_finite() {
-                    rls_dense_row(
-                        &mut self.n_mat,
-                        &mut self.alpha,
-                        &self.scratch_phi,
-                        y,
-                        &mut self.scratch_col,
+                    let e = y - dot(&self.scratch_phi, &self.alpha);
+                    with_const_n!(
+                        n,
+                        add_dense_row(&mut self.y_mat, &mut self.scratch_g, &self.scratch_phi, e)
                     );
-                    self.n_diagonal = false;
                 }
             }
         }
@@ -427,16 +451,35 @@ impl Fdd {
             let c = -self.k2 * d_bar * w * w;
             let y = -self.k2 * self.x2[j] * w * w;
             if c != 0.0 && c.is_finite() && y.is_finite() {
-                rls_unit_row(
-                    &mut self.n_mat,
-                    &mut self.alpha,
-                    j,
-                    c,
-                    y,
-                    &mut self.scratch_col,
-                    self.n_diagonal,
-                );
+                self.y_mat[j * n + j] += c * c;
+                self.scratch_g[j] += c * (y - c * self.alpha[j]);
             }
+        }
+        let solved = with_const_n!(
+            n,
+            solve_step(&self.y_mat, &mut self.scratch_g, &mut self.scratch_l)
+        );
+        if solved {
+            for (a, &d) in self.alpha.iter_mut().zip(&self.scratch_g) {
+                *a += d;
+            }
+            self.n_diag_known = false;
+            if with_const_n!(n, gershgorin_lower_bound(&self.y_mat)) * self.rls_n_max < 1.0 {
+                with_const_n!(
+                    n,
+                    covariance_diagonal(&self.scratch_l, &mut self.scratch_linv, &mut self.n_diag)
+                );
+                self.n_diag_known = true;
+            }
+        } else {
+            // Y not positive definite (never seen; a numerical safety net):
+            // restart from N = n0 I, keeping α̂.
+            self.y_mat.fill(0.0);
+            for k in 0..n {
+                self.y_mat[k * n + k] = 1.0 / self.rls_n0;
+            }
+            self.n_diag.fill(self.rls_n0);
+            self.n_diag_known = true;
         }
         self.guard_n();
         // The paper clamps the estimates (after the whole step, so the step itself
@@ -522,33 +565,32 @@ impl Fdd {
 
     /// Wind-up guard on N: a diagonal entry above `rls_n_max` is brought back to
     /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
-    /// symmetric positive definite and only touches that rotor's row and column.
-    /// A non-positive or non-finite diagonal (never seen; a numerical safety
-    /// net) resets N to n0 I.
+    /// symmetric positive definite and only touches that rotor's row and column;
+    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹.
     fn guard_n(&mut self) {
+        if !self.n_diag_known {
+            return;
+        }
         let n = self.rotor_count();
         for j in 0..n {
-            let njj = self.n_mat[j * n + j];
-            if !(njj > 0.0 && njj.is_finite()) {
-                self.n_mat.fill(0.0);
-                for k in 0..n {
-                    self.n_mat[k * n + k] = self.rls_n0;
-                }
-                self.n_diagonal = true;
-                return;
-            }
-        }
-        for j in 0..n {
-            let njj = self.n_mat[j * n + j];
+            let njj = self.n_diag[j];
             if njj > self.rls_n_max {
-                let s = (self.rls_n_max / njj).sqrt();
+                let inv_s = (njj / self.rls_n_max).sqrt();
                 for k in 0..n {
-                    self.n_mat[j * n + k] *= s; // column j
-                    self.n_mat[k * n + j] *= s; // row j (N_jj gets s²)
+                    self.y_mat[j * n + k] *= inv_s; // column j
+                    self.y_mat[k * n + j] *= inv_s; // row j (Y_jj gets 1/s²)
                 }
-                self.n_mat[j * n + j] = self.rls_n_max;
+                self.n_diag[j] = self.rls_n_max;
             }
         }
+    }
+
+    /// N = Y⁻¹ (for tests and diagnostics; the filter itself never forms it).
+    pub fn covariance(&self) -> DMatrix<f64> {
+        let n = self.rotor_count();
+        DMatrix::from_column_slice(n, n, &self.y_mat)
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN))
     }
 }
 
@@ -568,120 +610,101 @@ fn median(x: &[f64], buf: &mut [f64]) -> f64 {
     }
 }
 
-/// N ← N/λ: the forgetting of eq. 54, once per step.
-fn rls_forget(n_mat: &mut [f64], lambda: f64) {
-    let inv = 1.0 / lambda;
-    for v in n_mat {
-        *v *= inv;
-    }
-}
-
-/// Calls `$kernel(n, ...)` with `n` a compile-time constant for the common
-/// rotor counts, so LLVM unrolls and vectorises the length-n column loops (the
-/// FDD was 40 % of a flight's instructions with a runtime n), and with the
-/// runtime `n` otherwise. The arithmetic, and so every result, is the same.
-macro_rules! with_const_n {
-    ($n:expr, $kernel:ident($($arg:expr),*)) => {
-        match $n {
-            4 => $kernel(4, $($arg),*),
-            6 => $kernel(6, $($arg),*),
-            8 => $kernel(8, $($arg),*),
-            12 => $kernel(12, $($arg),*),
-            18 => $kernel(18, $($arg),*),
-            n => $kernel(n, $($arg),*),
-        }
-    };
-}
-
-/// One dense row φᵀ α = y of the RLS (unit weight) on the full, column-major
-/// N (dim = `alpha.len()`). Every loop runs down a whole contiguous column, so
-/// it vectorises; each entry's correction is written (h_a h_b)/s, a product
-/// symmetric in its indices, so a symmetric N stays exactly symmetric with no
-/// mirroring. `h` is scratch.
-fn rls_dense_row(n_mat: &mut [f64], alpha: &mut [f64], phi: &[f64], y: f64, h: &mut [f64]) {
-    with_const_n!(alpha.len(), dense_row_kernel(n_mat, alpha, phi, y, h))
-}
-
+/// Y += φ φᵀ and g += φ e for one dense row with residual e = ȳ − φᵀ α̂.
+/// Each entry gets φ_a φ_b, a product symmetric in its indices, so a
+/// symmetric Y stays exactly symmetric.
 #[inline(always)]
-fn dense_row_kernel(
-    n: usize,
-    n_mat: &mut [f64],
-    alpha: &mut [f64],
-    phi: &[f64],
-    y: f64,
-    h: &mut [f64],
-) {
-    let (n_mat, alpha, phi, h) = (&mut n_mat[..n * n], &mut alpha[..n], &phi[..n], &mut h[..n]);
-    // h = N φ, column by column.
-    h.fill(0.0);
-    for (col, &pb) in n_mat.chunks_exact(n).zip(phi.iter()) {
-        for (ha, &pa) in h.iter_mut().zip(col) {
-            *ha += pa * pb;
+fn add_dense_row(n: usize, y_mat: &mut [f64], g: &mut [f64], phi: &[f64], e: f64) {
+    let (y_mat, g, phi) = (&mut y_mat[..n * n], &mut g[..n], &phi[..n]);
+    for (col, &pb) in y_mat.chunks_exact_mut(n).zip(phi.iter()) {
+        for (ya, &pa) in col.iter_mut().zip(phi.iter()) {
+            *ya += pa * pb;
         }
     }
-    let s = 1.0 + dot(phi, h);
-    let e = y - dot(phi, alpha);
-    let inv_s = 1.0 / s;
-    let ge = e * inv_s;
-    for (a, &ha) in alpha.iter_mut().zip(h.iter()) {
-        *a += ha * ge;
-    }
-    // N ← N − h hᵀ / s.
-    for (col, &hb) in n_mat.chunks_exact_mut(n).zip(h.iter()) {
-        for (pa, &ha) in col.iter_mut().zip(h.iter()) {
-            *pa -= (ha * hb) * inv_s;
-        }
+    for (ga, &pa) in g.iter_mut().zip(phi.iter()) {
+        *ga += pa * e;
     }
 }
 
-/// One motor row c α_j = y (φ = c e_j) of the RLS, on the full N like
-/// [`rls_dense_row`]; `col` is scratch. When `diagonal`, N is known to be
-/// diagonal and only N_jj changes.
-fn rls_unit_row(
-    n_mat: &mut [f64],
-    alpha: &mut [f64],
-    j: usize,
-    c: f64,
-    y: f64,
-    col: &mut [f64],
-    diagonal: bool,
-) {
-    let n = alpha.len();
-    let njj = n_mat[j * n + j];
-    let s = 1.0 + c * c * njj;
-    let e = y - c * alpha[j];
-    if diagonal {
-        alpha[j] += c * njj * e / s;
-        n_mat[j * n + j] = njj / s; // N_jj − c² N_jj²/s, without the cancellation
-        return;
-    }
-    with_const_n!(
-        n,
-        unit_row_kernel(n_mat, alpha, j, c * e / s, c * c / s, col)
-    )
-}
-
-/// α ← α + ge N e_j, N ← N − k (N e_j)(N e_j)ᵀ.
+/// Solves Y δ = g in place of `g` by Cholesky (Y = L Lᵀ into `l`). Returns
+/// false, leaving `g` as it was, when Y is not positive definite. Matrices are
+/// column-major; L is the lower triangle of `l`.
 #[inline(always)]
-fn unit_row_kernel(
-    n: usize,
-    n_mat: &mut [f64],
-    alpha: &mut [f64],
-    j: usize,
-    ge: f64,
-    k: f64,
-    col: &mut [f64],
-) {
-    let (n_mat, alpha, col) = (&mut n_mat[..n * n], &mut alpha[..n], &mut col[..n]);
-    // N e_j is column j.
-    col.copy_from_slice(&n_mat[j * n..(j + 1) * n]);
-    for (a, &ca) in alpha.iter_mut().zip(col.iter()) {
-        *a += ca * ge;
-    }
-    for (pcol, &cb) in n_mat.chunks_exact_mut(n).zip(col.iter()) {
-        for (pa, &ca) in pcol.iter_mut().zip(col.iter()) {
-            *pa -= (ca * cb) * k;
+fn solve_step(n: usize, y_mat: &[f64], g: &mut [f64], l: &mut [f64]) -> bool {
+    let (y_mat, g, l) = (&y_mat[..n * n], &mut g[..n], &mut l[..n * n]);
+    // Right-looking Cholesky by columns: column j of L from column j of Y minus
+    // the earlier columns' contributions.
+    l.copy_from_slice(y_mat);
+    for j in 0..n {
+        let d = l[j * n + j];
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
         }
+        let ljj = d.sqrt();
+        let inv = 1.0 / ljj;
+        for v in &mut l[j * n + j..(j + 1) * n] {
+            *v *= inv;
+        }
+        // Trailing update: column k > j of the remainder −= L_kj L[k.., j].
+        let (head, tail) = l.split_at_mut((j + 1) * n);
+        let lj = &head[j * n..];
+        for (k, col) in (j + 1..n).zip(tail.chunks_exact_mut(n)) {
+            let lkj = lj[k];
+            if lkj != 0.0 {
+                for (c, &a) in col[k..].iter_mut().zip(&lj[k..]) {
+                    *c -= a * lkj;
+                }
+            }
+        }
+    }
+    // δ = L⁻ᵀ L⁻¹ g: forward then backward substitution.
+    for j in 0..n {
+        let gj = g[j] / l[j * n + j];
+        g[j] = gj;
+        for (ga, &a) in g[j + 1..].iter_mut().zip(&l[j * n + j + 1..(j + 1) * n]) {
+            *ga -= a * gj;
+        }
+    }
+    for j in (0..n).rev() {
+        let col = &l[j * n + j + 1..(j + 1) * n];
+        let s = dot(col, &g[j + 1..]);
+        g[j] = (g[j] - s) / l[j * n + j];
+    }
+    true
+}
+
+/// A lower bound on Y's smallest eigenvalue (Gershgorin: min_i Y_ii − Σ_k≠i |Y_ik|).
+/// N_jj ≤ λ_max(N) = 1/λ_min(Y), so when this is ≥ 1/rls_n_max no N_jj can
+/// exceed rls_n_max and the guard need not form diag N.
+#[inline(always)]
+fn gershgorin_lower_bound(n: usize, y_mat: &[f64]) -> f64 {
+    let y_mat = &y_mat[..n * n];
+    // Y is symmetric, so column sums are row sums.
+    y_mat
+        .chunks_exact(n)
+        .enumerate()
+        .map(|(i, col)| 2.0 * col[i] - col.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// diag N = diag(Y⁻¹) from Y's Cholesky factor in `l`: (Y⁻¹)_jj is the squared
+/// norm of column j of L⁻¹ (`linv` scratch), since Y⁻¹ = L⁻ᵀ L⁻¹.
+#[inline(always)]
+fn covariance_diagonal(n: usize, l: &[f64], linv: &mut [f64], n_diag: &mut [f64]) {
+    let (l, linv, n_diag) = (&l[..n * n], &mut linv[..n * n], &mut n_diag[..n]);
+    // L⁻¹ column by column: L x = e_j, x lower (zero above j).
+    for j in 0..n {
+        let x = &mut linv[j * n..(j + 1) * n];
+        x.fill(0.0);
+        x[j] = 1.0;
+        for i in j..n {
+            let xi = x[i] / l[i * n + i];
+            x[i] = xi;
+            for (xa, &a) in x[i + 1..].iter_mut().zip(&l[i * n + i + 1..(i + 1) * n]) {
+                *xa -= a * xi;
+            }
+        }
+        n_diag[j] = dot(&x[j..], &x[j..]);
     }
 }
 
@@ -983,89 +1006,90 @@ mod tests {
         (n_new, alpha)
     }
 
-    /// One step of the sequential RLS core exactly as `update` runs it (forget,
-    /// 4 dense rows, N unit rows), without clamp or guard.
-    #[allow(clippy::too_many_arguments)]
-    fn sequential_rls(
-        n_mat: &mut [f64],
+    /// One step of the information-form RLS core exactly as `update` runs it
+    /// (forget, 4 dense rows, N unit rows, solve), without clamp or guard.
+    fn information_step(
+        y_mat: &mut [f64],
         alpha: &mut [f64],
         phi_att: &DMatrix<f64>,
         y_att: &[f64],
         c: &[f64],
         y_m: &[f64],
         lambda: f64,
-        diagonal: bool,
     ) {
         let n = alpha.len();
-        let mut col = vec![0.0; n];
-        let mut phi = vec![0.0; n];
-        rls_forget(n_mat, lambda);
+        let (mut g, mut phi) = (vec![0.0; n], vec![0.0; n]);
+        let (mut l, mut linv, mut nd) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n]);
+        y_mat.iter_mut().for_each(|v| *v *= lambda);
         for r in 0..phi_att.nrows() {
             for j in 0..n {
                 phi[j] = phi_att[(r, j)];
             }
-            rls_dense_row(n_mat, alpha, &phi, y_att[r], &mut col);
+            let e = y_att[r] - dot(&phi, alpha);
+            with_const_n!(n, add_dense_row(y_mat, &mut g, &phi, e));
         }
         for j in 0..n {
-            rls_unit_row(n_mat, alpha, j, c[j], y_m[j], &mut col, diagonal);
+            y_mat[j * n + j] += c[j] * c[j];
+            g[j] += c[j] * (y_m[j] - c[j] * alpha[j]);
         }
+        assert!(with_const_n!(n, solve_step(y_mat, &mut g, &mut l)));
+        with_const_n!(n, covariance_diagonal(&l, &mut linv, &mut nd));
+        for (a, d) in alpha.iter_mut().zip(&g) {
+            *a += d;
+        }
+        // diag(Y⁻¹) from L⁻¹ against nalgebra's inverse, and Gershgorin's bound
+        // against the smallest eigenvalue.
+        let ym = DMatrix::from_column_slice(n, n, y_mat);
+        let inv = ym.clone().try_inverse().unwrap();
+        for j in 0..n {
+            assert!((nd[j] / inv[(j, j)] - 1.0).abs() < 1e-10, "N_jj {j}");
+        }
+        let lambda_min = ym.symmetric_eigenvalues().min();
+        assert!(with_const_n!(n, gershgorin_lower_bound(y_mat)) <= lambda_min * (1.0 + 1e-12));
     }
 
     #[test]
-    fn sequential_rls_equals_batch() {
-        // N = 3, Φ = [dense 4×3; diag(c)], random N(k−1) SPD (dense), α, ȳ; ten
-        // chained steps; then motor rows only from a diagonal N (fast path).
-        // Claim: N and α̂ agree with eqs. (53)–(54) to 1e-10 (relative to their size).
-        let n = 3;
-        let lambda = 0.985;
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let mut g = || rng.gen_range(-1.0..1.0);
-        let a0 = DMatrix::from_fn(n, n, |_, _| g());
-        let mut n_b = &a0 * a0.transpose() + DMatrix::identity(n, n) * 0.5;
-        let mut al_b = nalgebra::DVector::from_fn(n, |_, _| 0.5 + 0.5 * g());
-        let mut n_s: Vec<f64> = n_b.as_slice().to_vec();
-        let mut al_s: Vec<f64> = al_b.as_slice().to_vec();
-        let mut worst: f64 = 0.0;
-        for _ in 0..10 {
-            let phi_att = DMatrix::from_fn(4, n, |_, _| 2.0 * g());
-            let c: Vec<f64> = (0..n).map(|_| 1.5 + g()).collect();
-            let y_att: Vec<f64> = (0..4).map(|_| g()).collect();
-            let y_m: Vec<f64> = (0..n).map(|_| g()).collect();
-            let mut phi = DMatrix::zeros(4 + n, n);
-            phi.rows_mut(0, 4).copy_from(&phi_att);
-            for j in 0..n {
-                phi[(4 + j, j)] = c[j];
+    fn information_form_rls_equals_batch() {
+        // N = 3 (runtime size) and 18 (compile-time size), Φ = [dense 4×n; diag(c)],
+        // random N(k−1) SPD (dense), α, ȳ; ten chained steps. Claim: N = Y⁻¹ and α̂
+        // agree with eqs. (53)–(54) computed with explicit inverses to 1e-10
+        // (relative to their size).
+        for n in [3, 18] {
+            let lambda = 0.985;
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            let mut g = || rng.gen_range(-1.0..1.0);
+            let a0 = DMatrix::from_fn(n, n, |_, _| g());
+            let mut n_b = &a0 * a0.transpose() + DMatrix::identity(n, n) * 0.5;
+            let mut al_b = nalgebra::DVector::from_fn(n, |_, _| 0.5 + 0.5 * g());
+            let mut y_s: Vec<f64> = n_b.clone().try_inverse().unwrap().as_slice().to_vec();
+            let mut al_s: Vec<f64> = al_b.as_slice().to_vec();
+            let mut worst: f64 = 0.0;
+            for _ in 0..10 {
+                let phi_att = DMatrix::from_fn(4, n, |_, _| 2.0 * g());
+                let c: Vec<f64> = (0..n).map(|_| 1.5 + g()).collect();
+                let y_att: Vec<f64> = (0..4).map(|_| g()).collect();
+                let y_m: Vec<f64> = (0..n).map(|_| g()).collect();
+                let mut phi = DMatrix::zeros(4 + n, n);
+                phi.rows_mut(0, 4).copy_from(&phi_att);
+                for j in 0..n {
+                    phi[(4 + j, j)] = c[j];
+                }
+                let y = nalgebra::DVector::from_iterator(4 + n, y_att.iter().chain(&y_m).copied());
+                (n_b, al_b) = batch_rls(&n_b, &al_b, &phi, &y, lambda);
+                information_step(&mut y_s, &mut al_s, &phi_att, &y_att, &c, &y_m, lambda);
+                let n_s = DMatrix::from_column_slice(n, n, &y_s)
+                    .try_inverse()
+                    .unwrap();
+                let dn = (n_s - &n_b).amax() / n_b.amax();
+                let da = (nalgebra::DVector::from_column_slice(&al_s) - &al_b).amax()
+                    / al_b.amax().max(1.0);
+                worst = worst.max(dn).max(da);
             }
-            let y = nalgebra::DVector::from_iterator(4 + n, y_att.iter().chain(&y_m).copied());
-            (n_b, al_b) = batch_rls(&n_b, &al_b, &phi, &y, lambda);
-            sequential_rls(
-                &mut n_s, &mut al_s, &phi_att, &y_att, &c, &y_m, lambda, false,
+            eprintln!(
+                "rls n = {n}: worst relative difference information form vs batch {worst:.2e}"
             );
-            let dn = (DMatrix::from_column_slice(n, n, &n_s) - &n_b).amax() / n_b.amax();
-            let da =
-                (nalgebra::DVector::from_column_slice(&al_s) - &al_b).amax() / al_b.amax().max(1.0);
-            worst = worst.max(dn).max(da);
+            assert!(worst < 1e-10, "n = {n}: {worst}");
         }
-        // Motor rows only, diagonal N: the O(1) path.
-        let mut n_b = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![0.7, 1.3, 0.2]));
-        let mut al_b = nalgebra::DVector::from_vec(vec![0.9, 0.4, 1.0]);
-        let mut n_s: Vec<f64> = n_b.as_slice().to_vec();
-        let mut al_s: Vec<f64> = al_b.as_slice().to_vec();
-        let empty = DMatrix::zeros(0, n);
-        for _ in 0..10 {
-            let c: Vec<f64> = (0..n).map(|_| 2.0 * g()).collect();
-            let y_m: Vec<f64> = (0..n).map(|_| g()).collect();
-            let phi = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&c));
-            let y = nalgebra::DVector::from_column_slice(&y_m);
-            (n_b, al_b) = batch_rls(&n_b, &al_b, &phi, &y, lambda);
-            sequential_rls(&mut n_s, &mut al_s, &empty, &[], &c, &y_m, lambda, true);
-            let dn = (DMatrix::from_column_slice(n, n, &n_s) - &n_b).amax() / n_b.amax();
-            let da =
-                (nalgebra::DVector::from_column_slice(&al_s) - &al_b).amax() / al_b.amax().max(1.0);
-            worst = worst.max(dn).max(da);
-        }
-        eprintln!("rls: worst relative difference sequential vs batch {worst:.2e}");
-        assert!(worst < 1e-10, "{worst}");
     }
 
     #[test]
@@ -1120,7 +1144,7 @@ mod tests {
             &y,
             cfg.lambda_f,
         );
-        let dn = (DMatrix::from_column_slice(n, n, &fdd.n_mat) - &n_b).amax() / n_b.amax();
+        let dn = (fdd.covariance() - &n_b).amax() / n_b.amax();
         let da = fdd
             .alpha_hat()
             .iter()
@@ -1142,7 +1166,7 @@ mod tests {
         // column, so nothing informs α_2. Under λ_f = 0.985 its N_jj would grow by
         // 1/λ_f per step, from n0 = 1e-7 to ≈ 0.37 in 10 s (and overflow within a
         // flight). Claims, after 10 s with attitude rows on every other step (N
-        // dense): N_22 = rls_n_max (1e-3), N exactly symmetric and positive
+        // dense): N_22 = rls_n_max (1e-3), Y = N⁻¹ exactly symmetric, N positive
         // definite, the spinning rotors' N_jj unaffected (< 1e-6, their steady
         // ≈ 1.6e-7), and α̂_2 still 1 (no information, no change).
         let p = MotorParams::default();
@@ -1167,16 +1191,16 @@ mod tests {
                 attitude_rows: if k % 2 == 0 { Some(att) } else { None },
             });
         }
-        let nm = DMatrix::from_column_slice(n, n, &fdd.n_mat);
+        let nm = fdd.covariance();
         eprintln!(
             "windup: N diag {:?}, α̂ {:?}",
             nm.diagonal().as_slice(),
             fdd.alpha_hat()
         );
-        assert!(!fdd.n_diagonal);
         assert!((nm[(1, 1)] / cfg.rls_n_max - 1.0).abs() < 1e-12);
         assert!(nm[(0, 0)] < 1e-6 && nm[(2, 2)] < 1e-6);
-        assert!((&nm - nm.transpose()).amax() == 0.0);
+        let ym = DMatrix::from_column_slice(n, n, &fdd.y_mat);
+        assert!((&ym - ym.transpose()).amax() == 0.0, "Y exactly symmetric");
         assert!(nm.cholesky().is_some(), "N positive definite");
         assert_eq!(fdd.alpha_hat()[1], 1.0);
     }
