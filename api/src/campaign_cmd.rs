@@ -218,7 +218,7 @@ fn finish(dir: &CampaignDir, meta: &CampaignMeta, json: bool) -> anyhow::Result<
 }
 
 /// The line of a TOML spec where `field`'s last key is set, for error messages.
-fn line_of(text: &str, field: &str) -> Option<usize> {
+pub fn line_of(text: &str, field: &str) -> Option<usize> {
     let key = field.rsplit('.').next()?.split('[').next()?.trim();
     if key.is_empty() {
         return None;
@@ -284,7 +284,8 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn open(dir: &Path) -> anyhow::Result<(CampaignDir, CampaignMeta, Campaign)> {
+/// Opens a campaign directory with its campaign (the scenario resolved in `campaign.json`).
+pub fn open(dir: &Path) -> anyhow::Result<(CampaignDir, CampaignMeta, Campaign)> {
     let (d, meta) = CampaignDir::open(dir)?;
     let ScenarioSource::Inline(base) = &meta.spec.scenario else {
         bail!(

@@ -6,6 +6,7 @@ mod campaign_cmd;
 mod fly_cmd;
 mod plant_cmd;
 mod scenario_file;
+mod serve;
 mod timeseries_file;
 mod vehicle_file;
 
@@ -32,6 +33,8 @@ enum Command {
     Campaign(campaign_cmd::CampaignCommand),
     /// Fly one scenario and print its FlightReport.
     Fly(fly_cmd::FlyArgs),
+    /// The HTTP service: submit campaigns, watch them, query their statistics.
+    Serve(serve::ServeArgs),
     /// Fly every experiment of the paper and print Tables 2–4 and the safety experiment beside the paper's numbers.
     Paper(fly_cmd::PaperArgs),
 }
@@ -44,6 +47,7 @@ fn main() -> std::process::ExitCode {
         Command::Campaign(cmd) => campaign_cmd::run(cmd),
         Command::Fly(a) => fly_cmd::fly(a),
         Command::Paper(a) => fly_cmd::paper(a),
+        Command::Serve(a) => serve::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,10 +1,12 @@
 //! Flies a campaign's missing runs on a dedicated rayon pool, a bounded window
-//! at a time, each window written as one part. A run that panics or cannot be
+//! at a time, streaming finished rows to one writer that writes a part every
+//! 128 rows or 5 s. A run that panics or cannot be
 //! set up becomes a row saying so; the campaign goes on.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::time::{Duration, Instant};
 
 use gauntlet_engine::campaign::spec::{Campaign, RunPlan};
 use gauntlet_engine::control::closed_loop::FlightSetup;
@@ -31,6 +33,8 @@ pub const WINDOW: usize = 128;
 pub trait Progress: Sync {
     /// One more run finished.
     fn tick(&self, done: u64, failed: u64);
+    /// The finished run's row, just before its `tick` (for per-run metrics).
+    fn row(&self, _row: &RunRow) {}
 }
 
 /// Flies one run into its row, isolating panics.
@@ -81,41 +85,96 @@ pub fn run_one(campaign: &Campaign, id: &str, index: u64, fly: &FlyFn) -> RunRow
     }
 }
 
+/// When the writer turns finished rows into a part.
+#[derive(Debug, Clone, Copy)]
+pub struct FlushPolicy {
+    /// Flush once this many rows wait.
+    pub rows: usize,
+    /// Flush whatever waits once this long has passed since the last flush,
+    /// so a server's statistics over the parts lag the runs by at most this.
+    pub interval: Duration,
+}
+
+impl Default for FlushPolicy {
+    fn default() -> Self {
+        Self {
+            rows: WINDOW,
+            interval: Duration::from_secs(5),
+        }
+    }
+}
+
+/// The simulation pool `run_missing` builds for the command line.
+pub fn sim_pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .thread_name(|i| format!("gauntlet-sim-{i}"))
+        .build()?)
+}
+
 /// Flies every run not yet recorded in `dir`, `threads` at a time, stopping
 /// (after writing what has finished) when `cancel` is set. Updates and
 /// returns the metadata.
 pub fn run_missing(
     dir: &CampaignDir,
-    mut meta: CampaignMeta,
+    meta: CampaignMeta,
     campaign: &Campaign,
     threads: usize,
     cancel: &AtomicBool,
     progress: &dyn Progress,
     fly: &FlyFn,
 ) -> anyhow::Result<CampaignMeta> {
+    let pool = sim_pool(threads)?;
+    run_missing_on(
+        &pool,
+        dir,
+        meta,
+        campaign,
+        cancel,
+        progress,
+        fly,
+        FlushPolicy::default(),
+    )
+}
+
+/// [`run_missing`] on a given pool (which other campaigns may share).
+///
+/// Runs are started a window of [`WINDOW`] at a time (the bound on work in
+/// flight); each finished row goes to one writer thread, which writes a part
+/// when `flush` says so and at the end. A part is written atomically and the
+/// metadata's counts follow the parts, so after a crash `resume` flies
+/// exactly the runs no part holds, whatever was still in the writer.
+#[allow(clippy::too_many_arguments)]
+pub fn run_missing_on(
+    pool: &rayon::ThreadPool,
+    dir: &CampaignDir,
+    mut meta: CampaignMeta,
+    campaign: &Campaign,
+    cancel: &AtomicBool,
+    progress: &dyn Progress,
+    fly: &FlyFn,
+    flush: FlushPolicy,
+) -> anyhow::Result<CampaignMeta> {
     dir.remove_partials()?;
     let recorded = dir.recorded()?;
     let missing: Vec<u64> = (0..campaign.spec.runs)
         .filter(|i| !recorded.contains(i))
         .collect();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .thread_name(|i| format!("gauntlet-sim-{i}"))
-        .build()?;
     let done = AtomicU64::new(meta.counts.done);
     let failed = AtomicU64::new(meta.counts.failed);
     meta.status = "running".into();
     dir.write_meta(&meta)?;
-    for window in missing.chunks(WINDOW) {
-        if cancel.load(Ordering::SeqCst) {
-            break;
-        }
-        let mut rows: Vec<RunRow> = pool.install(|| {
-            window
-                .par_iter()
-                .filter_map(|&i| {
+    let (tx, rx) = mpsc::channel::<RunRow>();
+    let written = std::thread::scope(|s| {
+        let writer = s.spawn(|| write_stream(dir, meta.clone(), rx, flush));
+        for window in missing.chunks(WINDOW) {
+            if cancel.load(Ordering::SeqCst) {
+                break;
+            }
+            pool.install(|| {
+                window.par_iter().for_each_with(tx.clone(), |tx, &i| {
                     if cancel.load(Ordering::SeqCst) {
-                        return None; // not started: left for `resume`
+                        return; // not started: left for `resume`
                     }
                     let row = run_one(campaign, &meta.id, i, fly);
                     let f = if row.success {
@@ -124,20 +183,21 @@ pub fn run_missing(
                         failed.fetch_add(1, Ordering::SeqCst) + 1
                     };
                     let d = done.fetch_add(1, Ordering::SeqCst) + 1;
+                    progress.row(&row);
+                    // The writer only stops early on an I/O error, which
+                    // its join below reports; the row is then lost to
+                    // this attempt and left for `resume`.
+                    let _ = tx.send(row);
                     progress.tick(d, f);
-                    Some(row)
-                })
-                .collect()
-        });
-        if rows.is_empty() {
-            continue;
+                });
+            });
         }
-        rows.sort_by_key(|r| r.run_index);
-        write_part(&dir.next_part_path()?, &rows)?;
-        meta.counts.done = done.load(Ordering::SeqCst);
-        meta.counts.failed = failed.load(Ordering::SeqCst);
-        dir.write_meta(&meta)?;
-    }
+        drop(tx);
+        writer
+            .join()
+            .unwrap_or_else(|_| Err(anyhow::anyhow!("the part writer panicked")))
+    });
+    meta = written?;
     let complete = dir.recorded()?.len() as u64 == campaign.spec.runs;
     meta.status = if complete {
         "completed".into()
@@ -148,6 +208,45 @@ pub fn run_missing(
         meta.finished_at_unix_s = Some(now_unix_s());
     }
     dir.write_meta(&meta)?;
+    Ok(meta)
+}
+
+/// The writer: collects rows from `rx` and writes a part (sorted by run
+/// index) when `flush` is due and when the channel closes; after each part
+/// the metadata's counts are those of the rows on disk.
+fn write_stream(
+    dir: &CampaignDir,
+    mut meta: CampaignMeta,
+    rx: mpsc::Receiver<RunRow>,
+    flush: FlushPolicy,
+) -> anyhow::Result<CampaignMeta> {
+    let mut rows: Vec<RunRow> = Vec::with_capacity(flush.rows);
+    let mut last = Instant::now();
+    let write = |rows: &mut Vec<RunRow>, meta: &mut CampaignMeta| -> anyhow::Result<()> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        rows.sort_by_key(|r| r.run_index);
+        write_part(&dir.next_part_path()?, rows)?;
+        meta.counts.done += rows.len() as u64;
+        meta.counts.failed += rows.iter().filter(|r| !r.success).count() as u64;
+        dir.write_meta(meta)?;
+        rows.clear();
+        Ok(())
+    };
+    loop {
+        let wait = flush.interval.saturating_sub(last.elapsed());
+        match rx.recv_timeout(wait) {
+            Ok(row) => rows.push(row),
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        if rows.len() >= flush.rows || last.elapsed() >= flush.interval {
+            write(&mut rows, &mut meta)?;
+            last = Instant::now();
+        }
+    }
+    write(&mut rows, &mut meta)?;
     Ok(meta)
 }
 

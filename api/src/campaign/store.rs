@@ -93,6 +93,14 @@ impl CampaignDir {
         ))
     }
 
+    /// A campaign directory known to exist, without reading its metadata
+    /// (to list its parts).
+    pub fn at(root: &Path) -> Self {
+        Self {
+            root: root.to_path_buf(),
+        }
+    }
+
     /// The directory.
     pub fn root(&self) -> &Path {
         &self.root
