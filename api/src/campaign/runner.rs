@@ -256,6 +256,7 @@ mod tests {
     use crate::campaign::store::Counts;
     use gauntlet_engine::campaign::spec::CampaignSpec;
     use gauntlet_engine::control::scenario::Scenario;
+    use std::path::PathBuf;
 
     struct Quiet;
     impl Progress for Quiet {
@@ -321,6 +322,101 @@ mod tests {
             .iter()
             .filter(|r| r.run_index != 4)
             .all(|r| r.report.is_some()));
+        std::fs::remove_dir_all(&root).ok();
+    }
+
+    fn setup(name: &str, runs: u64) -> (PathBuf, CampaignDir, CampaignMeta, Campaign) {
+        let mut base = Scenario::default();
+        base.duration_s = 0.2;
+        let spec: CampaignSpec = toml::from_str(&format!(
+            "name = \"s\"\nseed = 5\nruns = {runs}\nscenario = \"inline-test\"\n"
+        ))
+        .unwrap();
+        let campaign = Campaign::new(spec.clone(), base).unwrap();
+        let root = std::env::temp_dir().join(format!("gauntlet-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let meta = CampaignMeta {
+            id: name.into(),
+            spec,
+            scenario_source: "inline".into(),
+            status: "running".into(),
+            engine_version: "test".into(),
+            git_revision: None,
+            started_at_unix_s: 0,
+            finished_at_unix_s: None,
+            counts: Counts {
+                total: runs,
+                done: 0,
+                failed: 0,
+            },
+        };
+        let dir = CampaignDir::create(&root, &meta).unwrap();
+        (root, dir, meta, campaign)
+    }
+
+    fn part_sizes(dir: &CampaignDir) -> Vec<usize> {
+        dir.parts()
+            .unwrap()
+            .iter()
+            .map(|p| crate::campaign::parquet_io::read_run_indices(p).unwrap().len())
+            .collect()
+    }
+
+    #[test]
+    fn the_writer_flushes_every_n_rows_and_the_counts_follow_the_parts() {
+        let (root, dir, meta, campaign) = setup("flush-rows", 10);
+        let pool = sim_pool(1).unwrap();
+        let policy = FlushPolicy {
+            rows: 3,
+            interval: Duration::from_secs(3600),
+        };
+        let fly = |plan: &RunPlan| fly_plan(plan);
+        let meta = run_missing_on(
+            &pool,
+            &dir,
+            meta,
+            &campaign,
+            &AtomicBool::new(false),
+            &Quiet,
+            &fly,
+            policy,
+        )
+        .unwrap();
+        assert_eq!(part_sizes(&dir), [3, 3, 3, 1]);
+        assert_eq!((meta.status.as_str(), meta.counts.done), ("completed", 10));
+        assert_eq!(dir.recorded().unwrap(), (0..10).collect());
+        std::fs::remove_dir_all(&root).ok();
+    }
+
+    #[test]
+    fn the_writer_flushes_after_the_interval_within_a_window() {
+        // 12 runs of 30 ms on one thread: well inside one 128-run window,
+        // but a 100 ms interval writes several parts before the window ends.
+        let (root, dir, meta, campaign) = setup("flush-time", 12);
+        let pool = sim_pool(1).unwrap();
+        let policy = FlushPolicy {
+            rows: WINDOW,
+            interval: Duration::from_millis(100),
+        };
+        let fly = |plan: &RunPlan| {
+            std::thread::sleep(Duration::from_millis(30));
+            fly_plan(plan)
+        };
+        run_missing_on(
+            &pool,
+            &dir,
+            meta,
+            &campaign,
+            &AtomicBool::new(false),
+            &Quiet,
+            &fly,
+            policy,
+        )
+        .unwrap();
+        let sizes = part_sizes(&dir);
+        assert!(sizes.len() >= 3, "{sizes:?}");
+        assert_eq!(sizes.iter().sum::<usize>(), 12);
+        assert_eq!(dir.recorded().unwrap(), (0..12).collect());
         std::fs::remove_dir_all(&root).ok();
     }
 }
