@@ -31,7 +31,13 @@ impl Server {
             .unwrap()
             .port();
         let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-            .args(["serve", "--addr", &format!("127.0.0.1:{port}"), "--threads", "2"])
+            .args([
+                "serve",
+                "--addr",
+                &format!("127.0.0.1:{port}"),
+                "--threads",
+                "2",
+            ])
             .arg("--data")
             .arg(data)
             .arg("--campaigns")
@@ -46,7 +52,10 @@ impl Server {
         };
         let start = Instant::now();
         while s.get("/healthz").0 != 200 {
-            assert!(start.elapsed() < Duration::from_secs(30), "server never came up");
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "server never came up"
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
         s
@@ -75,7 +84,12 @@ impl Server {
 
     fn json(&self, path: &str) -> Value {
         let (status, body) = self.get(path);
-        assert_eq!(status, 200, "GET {path}: {}", String::from_utf8_lossy(&body));
+        assert_eq!(
+            status,
+            200,
+            "GET {path}: {}",
+            String::from_utf8_lossy(&body)
+        );
         serde_json::from_slice(&body).unwrap()
     }
 
@@ -182,8 +196,13 @@ fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly
     let smoke = std::fs::read_to_string(repo().join("campaigns/smoke.toml")).unwrap();
     let id = server.submit(&smoke);
     let done = server.wait(&id, "completed", Duration::from_secs(600));
-    assert_eq!((done["done"].as_u64(), done["total"].as_u64()), (Some(24), Some(24)));
-    let stats = server.json(&format!("/v1/campaigns/{id}/stats?metrics=mae_z_m,rrmse_pos_pct,wall_time_ms"));
+    assert_eq!(
+        (done["done"].as_u64(), done["total"].as_u64()),
+        (Some(24), Some(24))
+    );
+    let stats = server.json(&format!(
+        "/v1/campaigns/{id}/stats?metrics=mae_z_m,rrmse_pos_pct,wall_time_ms"
+    ));
     let (status, pq) = server.get(&format!("/v1/campaigns/{id}/results.parquet"));
     assert_eq!(status, 200);
     let b = batches(pq);
@@ -192,13 +211,24 @@ fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly
     assert_eq!(stats["runs"].as_u64(), Some(24));
     let success: usize = b
         .iter()
-        .map(|b| b.column_by_name("success").unwrap().as_boolean().true_count())
+        .map(|b| {
+            b.column_by_name("success")
+                .unwrap()
+                .as_boolean()
+                .true_count()
+        })
         .sum();
     let s = &stats["all"]["success"];
     assert_eq!(s["count"].as_u64(), Some(success as u64));
     let (lo, hi) = wilson(success, n);
-    assert!(close(s["wilson_95"][0].as_f64().unwrap(), lo), "{s} vs {lo}");
-    assert!(close(s["wilson_95"][1].as_f64().unwrap(), hi), "{s} vs {hi}");
+    assert!(
+        close(s["wilson_95"][0].as_f64().unwrap(), lo),
+        "{s} vs {lo}"
+    );
+    assert!(
+        close(s["wilson_95"][1].as_f64().unwrap(), hi),
+        "{s} vs {hi}"
+    );
     for h in ["h1", "h2", "h3", "h4"] {
         let k = f64s(&b, &format!("{h}_violation_s"))
             .into_iter()
@@ -207,16 +237,29 @@ fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly
         let got = &stats["all"]["barrier_violation"][h];
         assert_eq!(got["count"].as_u64(), Some(k as u64), "{h}");
         let (lo, hi) = wilson(k, n);
-        assert!(close(got["wilson_95"][0].as_f64().unwrap(), lo), "{h}: {got}");
-        assert!(close(got["wilson_95"][1].as_f64().unwrap(), hi), "{h}: {got}");
+        assert!(
+            close(got["wilson_95"][0].as_f64().unwrap(), lo),
+            "{h}: {got}"
+        );
+        assert!(
+            close(got["wilson_95"][1].as_f64().unwrap(), hi),
+            "{h}: {got}"
+        );
     }
     for m in ["mae_z_m", "rrmse_pos_pct", "wall_time_ms"] {
-        let mut v: Vec<f64> = f64s(&b, m).into_iter().flatten().filter(|x| !x.is_nan()).collect();
+        let mut v: Vec<f64> = f64s(&b, m)
+            .into_iter()
+            .flatten()
+            .filter(|x| !x.is_nan())
+            .collect();
         v.sort_by(f64::total_cmp);
         let got = &stats["all"]["metrics"][m];
         assert_eq!(got["count"].as_u64(), Some(v.len() as u64), "{m}");
         for (k, q) in [("p50", 0.5), ("p90", 0.9), ("p99", 0.99)] {
-            assert!(close(got[k].as_f64().unwrap(), quantile(&v, q)), "{m} {k}: {got}");
+            assert!(
+                close(got[k].as_f64().unwrap(), quantile(&v, q)),
+                "{m} {k}: {got}"
+            );
         }
         assert_eq!(got["max"].as_f64(), v.last().copied(), "{m}");
         assert_eq!(got["min"].as_f64(), v.first().copied(), "{m}");
@@ -246,10 +289,16 @@ wind_speed_m_s = { dist = "uniform", low = 0.0, high = 6.0 }
         let s = server.json(&format!("/v1/campaigns/{long_id}/stats"));
         assert!(s["runs"].as_u64() <= s["done"].as_u64(), "{s}");
         if s["runs"].as_u64() > Some(0) {
-            assert_eq!(s["status"], "running", "killed too late to test a resume: {s}");
+            assert_eq!(
+                s["status"], "running",
+                "killed too late to test a resume: {s}"
+            );
             break;
         }
-        assert!(start.elapsed() < Duration::from_secs(300), "no part written: {s}");
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "no part written: {s}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     server.kill9();
@@ -267,9 +316,15 @@ wind_speed_m_s = { dist = "uniform", low = 0.0, high = 6.0 }
     let (_, pq) = server.get(&format!("/v1/campaigns/{long_id}/results.parquet"));
     let idx = u64s(&batches(pq), "run_index");
     assert_eq!(idx.len(), 600, "no run duplicated");
-    assert_eq!(idx.iter().copied().collect::<BTreeSet<_>>(), (0..600).collect(), "no run lost");
+    assert_eq!(
+        idx.iter().copied().collect::<BTreeSet<_>>(),
+        (0..600).collect(),
+        "no run lost"
+    );
     // The smoke campaign's results are unchanged by the restart.
-    let again = server.json(&format!("/v1/campaigns/{id}/stats?metrics=mae_z_m,rrmse_pos_pct,wall_time_ms"));
+    let again = server.json(&format!(
+        "/v1/campaigns/{id}/stats?metrics=mae_z_m,rrmse_pos_pct,wall_time_ms"
+    ));
     assert_eq!(again["all"], stats["all"]);
     drop(server);
     std::fs::remove_dir_all(&data).ok();

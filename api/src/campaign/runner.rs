@@ -358,7 +358,11 @@ mod tests {
         dir.parts()
             .unwrap()
             .iter()
-            .map(|p| crate::campaign::parquet_io::read_run_indices(p).unwrap().len())
+            .map(|p| {
+                crate::campaign::parquet_io::read_run_indices(p)
+                    .unwrap()
+                    .len()
+            })
             .collect()
     }
 

@@ -153,9 +153,8 @@ impl Scheduler {
         let thread = std::thread::Builder::new()
             .name(format!("gauntlet-campaign-{}", e.id))
             .spawn(move || {
-                let result = run_missing_on(
-                    &me.pool, &dir, meta, &campaign, &c, &*p, &*me.fly, me.flush,
-                );
+                let result =
+                    run_missing_on(&me.pool, &dir, meta, &campaign, &c, &*p, &*me.fly, me.flush);
                 me.finished(&id, result);
             });
         match thread {
@@ -186,7 +185,10 @@ impl Scheduler {
         };
         if let Some((status, error)) = record {
             if let Err(e) = self.registry.finish(id, status, error.as_deref()) {
-                eprintln!("gauntlet serve: recording {id} as {}: {e:#}", status.as_str());
+                eprintln!(
+                    "gauntlet serve: recording {id} as {}: {e:#}",
+                    status.as_str()
+                );
             }
         }
         drop(running);

@@ -117,8 +117,7 @@ pub fn now() -> f64 {
 impl Registry {
     /// Opens (creating if needed) `path`.
     pub fn open(path: &Path) -> anyhow::Result<Self> {
-        let conn =
-            Connection::open(path).with_context(|| format!("opening {}", path.display()))?;
+        let conn = Connection::open(path).with_context(|| format!("opening {}", path.display()))?;
         conn.pragma_update(None, "journal_mode", "WAL")?;
         conn.pragma_update(None, "synchronous", "FULL")?;
         conn.execute_batch(
@@ -172,7 +171,8 @@ impl Registry {
     /// Every campaign in queue order.
     pub fn list(&self) -> anyhow::Result<Vec<Entry>> {
         let conn = self.conn();
-        let mut st = conn.prepare_cached(&format!("SELECT {COLUMNS} FROM campaigns ORDER BY seq"))?;
+        let mut st =
+            conn.prepare_cached(&format!("SELECT {COLUMNS} FROM campaigns ORDER BY seq"))?;
         let rows = st.query_map([], entry)?;
         Ok(rows.collect::<rusqlite::Result<_>>()?)
     }
@@ -180,7 +180,8 @@ impl Registry {
     /// Campaigns per status.
     pub fn count_by_status(&self) -> anyhow::Result<Vec<(Status, u64)>> {
         let conn = self.conn();
-        let mut st = conn.prepare_cached("SELECT status, COUNT(*) FROM campaigns GROUP BY status")?;
+        let mut st =
+            conn.prepare_cached("SELECT status, COUNT(*) FROM campaigns GROUP BY status")?;
         let rows = st.query_map([], |r| {
             Ok((
                 Status::parse(&r.get::<_, String>(0)?)?,
@@ -283,12 +284,19 @@ mod tests {
         assert!(c.finished_at.is_some());
         r.finish("b", Status::Failed, Some("disk full")).unwrap();
         let b = r.get("b").unwrap().unwrap();
-        assert_eq!((b.status, b.error.as_deref()), (Status::Failed, Some("disk full")));
+        assert_eq!(
+            (b.status, b.error.as_deref()),
+            (Status::Failed, Some("disk full"))
+        );
         let mut counts = r.count_by_status().unwrap();
         counts.sort_by_key(|c| c.0.as_str());
         assert_eq!(
             counts,
-            [(Status::Cancelled, 1), (Status::Failed, 1), (Status::Queued, 1)]
+            [
+                (Status::Cancelled, 1),
+                (Status::Failed, 1),
+                (Status::Queued, 1)
+            ]
         );
         std::fs::remove_dir_all(&dir).ok();
     }

@@ -261,7 +261,12 @@ fn format_of(headers: &HeaderMap) -> Result<Format, ApiError> {
         .get(header::CONTENT_TYPE)
         .map(|v| v.to_str().unwrap_or("?"))
         .unwrap_or("");
-    let essence = ct.split(';').next().unwrap_or("").trim().to_ascii_lowercase();
+    let essence = ct
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
     match essence.as_str() {
         "application/json" => Ok(Format::Json),
         // curl's `--data-binary @spec.toml` sends its default form type (or
@@ -280,15 +285,21 @@ fn format_of(headers: &HeaderMap) -> Result<Format, ApiError> {
 /// is but does not make a spec (unknown field, wrong type, missing field).
 fn parse_spec(format: &Format, body: &[u8]) -> Result<(CampaignSpec, Option<String>), ApiError> {
     match format {
-        Format::Json => serde_json::from_slice(body).map(|s| (s, None)).map_err(|e| {
-            let at = format!("line {}, column {}", e.line(), e.column());
-            match e.classify() {
-                serde_json::error::Category::Data => {
-                    ApiError::unprocessable("invalid_spec", format!("invalid campaign spec at {at}: {e}"))
+        Format::Json => serde_json::from_slice(body)
+            .map(|s| (s, None))
+            .map_err(|e| {
+                let at = format!("line {}, column {}", e.line(), e.column());
+                match e.classify() {
+                    serde_json::error::Category::Data => ApiError::unprocessable(
+                        "invalid_spec",
+                        format!("invalid campaign spec at {at}: {e}"),
+                    ),
+                    _ => ApiError::bad_request(
+                        "invalid_json",
+                        format!("the body is not valid JSON ({at}): {e}"),
+                    ),
                 }
-                _ => ApiError::bad_request("invalid_json", format!("the body is not valid JSON ({at}): {e}")),
-            }
-        }),
+            }),
         Format::Toml => {
             let text = std::str::from_utf8(body).map_err(|e| {
                 ApiError::bad_request("invalid_toml", format!("the body is not UTF-8 text: {e}"))
@@ -315,7 +326,13 @@ fn parse_spec(format: &Format, body: &[u8]) -> Result<(CampaignSpec, Option<Stri
 fn slug(name: &str) -> String {
     let s: String = name
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
         .collect();
     let s = s.trim_matches('-');
     let s: String = s.chars().take(40).collect();
@@ -349,9 +366,12 @@ async fn submit(
         .map_err(ApiError::internal)??;
     app.scheduler.notify();
     let view = app.view(&entry, false)?;
-    let mut r = (StatusCode::ACCEPTED, Json(json!({
-        "id": entry.id, "status": entry.status, "runs": entry.runs, "links": view["links"],
-    })))
+    let mut r = (
+        StatusCode::ACCEPTED,
+        Json(json!({
+            "id": entry.id, "status": entry.status, "runs": entry.runs, "links": view["links"],
+        })),
+    )
         .into_response();
     if let Ok(v) = HeaderValue::from_str(&format!("/v1/campaigns/{}", entry.id)) {
         r.headers_mut().insert(header::LOCATION, v);
@@ -361,18 +381,19 @@ async fn submit(
 
 /// Validates the spec, creates its directory and queues it.
 fn create(app: &App, spec: CampaignSpec, toml_text: Option<&str>) -> Result<Entry, ApiError> {
-    let (campaign, source) = crate::campaign_cmd::resolve(spec, &app.scenarios).map_err(|e| {
-        match e.downcast_ref::<gauntlet_engine::ConfigError>() {
-            Some(c) => {
-                let line = toml_text
-                    .and_then(|t| crate::campaign_cmd::line_of(t, &c.field))
-                    .map(|l| format!(" (line {l})"))
-                    .unwrap_or_default();
-                ApiError::unprocessable("invalid_spec", format!("{c}{line}"))
+    let (campaign, source) =
+        crate::campaign_cmd::resolve(spec, &app.scenarios).map_err(|e| {
+            match e.downcast_ref::<gauntlet_engine::ConfigError>() {
+                Some(c) => {
+                    let line = toml_text
+                        .and_then(|t| crate::campaign_cmd::line_of(t, &c.field))
+                        .map(|l| format!(" (line {l})"))
+                        .unwrap_or_default();
+                    ApiError::unprocessable("invalid_spec", format!("{c}{line}"))
+                }
+                None => ApiError::unprocessable("invalid_spec", format!("{e:#}")),
             }
-            None => ApiError::unprocessable("invalid_spec", format!("{e:#}")),
-        }
-    })?;
+        })?;
     let name = campaign.spec.name.clone();
     for _ in 0..8 {
         let id = format!("{}-{:08x}", slug(&name), rand::random::<u32>());

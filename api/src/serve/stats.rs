@@ -78,10 +78,7 @@ pub struct CampaignStats {
 }
 
 /// The statistics of the rows in `parts`.
-pub fn campaign_stats(
-    parts: &[PathBuf],
-    query: &StatsQuery,
-) -> Result<CampaignStats, StatsError> {
+pub fn campaign_stats(parts: &[PathBuf], query: &StatsQuery) -> Result<CampaignStats, StatsError> {
     let mut rows: Vec<RunRow> = Vec::new();
     for p in parts {
         rows.extend(read_part(p).map_err(StatsError::Io)?);
@@ -172,10 +169,9 @@ fn key_order(a: &Value, b: &Value) -> std::cmp::Ordering {
         (Value::Null, Value::Null) => Equal,
         (Value::Null, _) => Greater,
         (_, Value::Null) => Less,
-        (Value::Number(x), Value::Number(y)) => x
-            .as_f64()
-            .partial_cmp(&y.as_f64())
-            .unwrap_or(Equal),
+        (Value::Number(x), Value::Number(y)) => {
+            x.as_f64().partial_cmp(&y.as_f64()).unwrap_or(Equal)
+        }
         (Value::String(x), Value::String(y)) => x.as_bytes().cmp(y.as_bytes()),
         (Value::Bool(x), Value::Bool(y)) => x.cmp(y),
         (Value::Array(x), Value::Array(y)) => {
