@@ -13,7 +13,7 @@ use gauntlet_engine::control::closed_loop::FlightSetup;
 use gauntlet_engine::control::report::FlightReport;
 use rayon::prelude::*;
 
-use crate::campaign::parquet_io::write_part;
+use crate::campaign::parquet_io::{read_part, write_part};
 use crate::campaign::row::RunRow;
 use crate::campaign::store::{now_unix_s, CampaignDir, CampaignMeta};
 
@@ -160,6 +160,16 @@ pub fn run_missing_on(
     let missing: Vec<u64> = (0..campaign.spec.runs)
         .filter(|i| !recorded.contains(i))
         .collect();
+    if meta.counts.done != recorded.len() as u64 {
+        // A crash between writing a part and `campaign.json`: recount from
+        // the parts, which are the truth.
+        let mut failed = 0;
+        for part in dir.parts()? {
+            failed += read_part(&part)?.iter().filter(|r| !r.success).count() as u64;
+        }
+        meta.counts.done = recorded.len() as u64;
+        meta.counts.failed = failed;
+    }
     let done = AtomicU64::new(meta.counts.done);
     let failed = AtomicU64::new(meta.counts.failed);
     meta.status = "running".into();
@@ -183,12 +193,15 @@ pub fn run_missing_on(
                         failed.fetch_add(1, Ordering::SeqCst) + 1
                     };
                     let d = done.fetch_add(1, Ordering::SeqCst) + 1;
+                    // Counted before it can reach a part, so a reader that
+                    // lists the parts and then reads the progress never
+                    // sees more rows than runs done.
                     progress.row(&row);
+                    progress.tick(d, f);
                     // The writer only stops early on an I/O error, which
                     // its join below reports; the row is then lost to
                     // this attempt and left for `resume`.
                     let _ = tx.send(row);
-                    progress.tick(d, f);
                 });
             });
         }

@@ -138,6 +138,14 @@ impl Scheduler {
             Ok(x) => x,
             Err(err) => return fail(format!("opening {}: {err:#}", e.dir.display())),
         };
+        if meta.status == "completed" {
+            // It completed, then the server stopped before recording it:
+            // record it, and leave its directory as it is.
+            if let Err(err) = self.registry.finish(&e.id, Status::Completed, None) {
+                eprintln!("gauntlet serve: {err:#}");
+            }
+            return;
+        }
         if let Err(err) = self.registry.mark_running(&e.id) {
             return fail(format!("{err:#}"));
         }

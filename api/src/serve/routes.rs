@@ -506,9 +506,10 @@ async fn stats(
         metrics,
         clopper_pearson: q.clopper_pearson.unwrap_or(false),
     };
-    // Progress first: parts only grow, so `runs` ≤ `done` in the answer.
-    let progress = app.progress(&e)?;
+    // Parts first, then progress: a run is counted in the progress before
+    // its row reaches a part, so `runs` ≤ `done` in the answer.
     let parts = CampaignDir::at(&e.dir).parts()?;
+    let progress = app.progress(&e)?;
     let computed = match app.stats.get(&id, &query, &parts) {
         Some(s) => s,
         None => {
