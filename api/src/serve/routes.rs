@@ -87,6 +87,8 @@ impl App {
         let campaigns_root = data.join("campaigns");
         let tmp_root = data.join("tmp");
         std::fs::create_dir_all(&campaigns_root)?;
+        // Downloads a crash left half-assembled.
+        let _ = std::fs::remove_dir_all(&tmp_root);
         std::fs::create_dir_all(&tmp_root)?;
         Ok(Self {
             registry,
@@ -147,8 +149,23 @@ impl App {
         Ok(spec)
     }
 
+    /// A campaign as the API shows it. A directory that cannot be read
+    /// (removed by hand, disk trouble) does not hide the campaign from the
+    /// list: its counts are then the registry's and `error` says why.
     fn view(&self, e: &Entry, with_spec: bool) -> Result<Value, ApiError> {
-        let p = self.progress(e)?;
+        let (p, unreadable) = match self.progress(e) {
+            Ok(p) => (p, None),
+            Err(err) => (
+                ProgressView {
+                    done: 0,
+                    total: e.runs,
+                    failed: 0,
+                    runs_per_s: None,
+                    eta_s: None,
+                },
+                Some(err.message),
+            ),
+        };
         let mut v = json!({
             "id": e.id,
             "name": e.name,
@@ -161,11 +178,11 @@ impl App {
             "submitted_at": e.submitted_at,
             "started_at": e.started_at,
             "finished_at": e.finished_at,
-            "error": e.error,
+            "error": e.error.clone().or(unreadable.clone()),
             "cancel_requested": e.cancel_requested,
             "links": links(&e.id),
         });
-        if with_spec {
+        if with_spec && unreadable.is_none() {
             let s = self.spec(e)?;
             v["spec"] = s["spec"].clone();
             v["scenario_source"] = s["scenario_source"].clone();
