@@ -551,22 +551,6 @@ async fn stats(
     Ok(Json(v))
 }
 
-/// Every recorded row, by run index (off the async workers).
-async fn all_rows(e: &Entry) -> Result<Vec<RunRow>, ApiError> {
-    let dir = e.dir.clone();
-    tokio::task::spawn_blocking(move || -> anyhow::Result<Vec<RunRow>> {
-        let mut rows = Vec::new();
-        for p in CampaignDir::at(&dir).parts()? {
-            rows.extend(read_part(&p)?);
-        }
-        rows.sort_by_key(|r| r.run_index);
-        Ok(rows)
-    })
-    .await
-    .map_err(ApiError::internal)?
-    .map_err(ApiError::from)
-}
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RunsParams {
@@ -589,20 +573,16 @@ async fn runs(
         ));
     }
     let offset = q.offset.unwrap_or(0);
-    let rows = all_rows(&e).await?;
-    let matching: Vec<&RunRow> = rows
-        .iter()
-        .filter(|r| q.success.map_or(true, |s| r.success == s))
-        .collect();
-    let page: Vec<Value> = matching
-        .iter()
-        .skip(offset)
-        .take(limit)
-        .map(|r| row_json(r))
-        .collect();
+    let (dir, success) = (e.dir.clone(), q.success);
+    let (matching, rows) = tokio::task::spawn_blocking(move || {
+        super::rows::page(&CampaignDir::at(&dir).parts()?, success, offset, limit)
+    })
+    .await
+    .map_err(ApiError::internal)??;
+    let page: Vec<Value> = rows.iter().map(row_json).collect();
     Ok(Json(json!({
         "campaign": id,
-        "matching": matching.len(),
+        "matching": matching,
         "offset": offset,
         "limit": limit,
         "rows": page,

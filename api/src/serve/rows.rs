@@ -140,3 +140,78 @@ pub fn concat_parts(parts: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     writer.close()?;
     Ok(())
 }
+
+/// `(run_index, success)` of every row of `part`, reading only those two columns.
+pub fn index_and_success(part: &Path) -> anyhow::Result<Vec<(u64, bool)>> {
+    use arrow_array::cast::AsArray;
+    use arrow_array::types::UInt64Type;
+    use parquet::arrow::ProjectionMask;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(
+        File::open(part).with_context(|| format!("opening {}", part.display()))?,
+    )?;
+    let col = |name: &str| {
+        builder
+            .schema()
+            .index_of(name)
+            .with_context(|| format!("{}: no column `{name}`", part.display()))
+    };
+    let (i, s) = (col("run_index")?, col("success")?);
+    let mask = ProjectionMask::roots(builder.parquet_schema(), [i, s]);
+    let reader = builder.with_projection(mask).build()?;
+    let mut out = Vec::new();
+    for batch in reader {
+        let batch = batch.with_context(|| format!("reading {}", part.display()))?;
+        let idx = batch
+            .column_by_name("run_index")
+            .and_then(|c| c.as_primitive_opt::<UInt64Type>())
+            .with_context(|| format!("{}: `run_index` is not UInt64", part.display()))?;
+        let ok = batch
+            .column_by_name("success")
+            .and_then(|c| c.as_boolean_opt())
+            .with_context(|| format!("{}: `success` is not Boolean", part.display()))?;
+        out.extend(
+            idx.values()
+                .iter()
+                .copied()
+                .zip(ok.iter().map(|v| v.unwrap_or(false))),
+        );
+    }
+    Ok(out)
+}
+
+/// A page of a campaign's rows by run index, optionally only those with
+/// `success`: the number of matching rows and the page. Only the index
+/// columns of every part and the parts holding the page are decoded.
+pub fn page(
+    parts: &[PathBuf],
+    success: Option<bool>,
+    offset: usize,
+    limit: usize,
+) -> anyhow::Result<(usize, Vec<RunRow>)> {
+    let mut index: Vec<(u64, usize)> = Vec::new();
+    for (p, part) in parts.iter().enumerate() {
+        for (i, ok) in index_and_success(part)? {
+            if success.map_or(true, |s| s == ok) {
+                index.push((i, p));
+            }
+        }
+    }
+    index.sort_unstable();
+    let matching = index.len();
+    let wanted: Vec<(u64, usize)> = index.into_iter().skip(offset).take(limit).collect();
+    let mut by_part: std::collections::BTreeMap<usize, std::collections::HashSet<u64>> =
+        Default::default();
+    for (i, p) in &wanted {
+        by_part.entry(*p).or_default().insert(*i);
+    }
+    let mut rows = Vec::with_capacity(wanted.len());
+    for (p, want) in by_part {
+        rows.extend(
+            crate::campaign::parquet_io::read_part(&parts[p])?
+                .into_iter()
+                .filter(|r| want.contains(&r.run_index)),
+        );
+    }
+    rows.sort_by_key(|r| r.run_index);
+    Ok((matching, rows))
+}
