@@ -191,7 +191,7 @@ pub fn page(
     let mut index: Vec<(u64, usize)> = Vec::new();
     for (p, part) in parts.iter().enumerate() {
         for (i, ok) in index_and_success(part)? {
-            if success.map_or(true, |s| s == ok) {
+            if success.is_none() || success == Some(ok) {
                 index.push((i, p));
             }
         }

@@ -253,8 +253,11 @@ fn group(
 /// the identity of their content).
 #[derive(Default)]
 pub struct StatsCache {
-    entries: Mutex<HashMap<(String, StatsQuery), (Vec<PathBuf>, Arc<CampaignStats>)>>,
+    entries: Mutex<HashMap<CacheKey, (Vec<PathBuf>, Arc<CampaignStats>)>>,
 }
+
+/// (campaign id, query).
+type CacheKey = (String, StatsQuery);
 
 impl StatsCache {
     pub fn get(&self, id: &str, q: &StatsQuery, parts: &[PathBuf]) -> Option<Arc<CampaignStats>> {

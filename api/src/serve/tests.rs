@@ -814,6 +814,34 @@ async fn every_endpoint_and_error_with_the_statuses_openapi_documents() {
         .await
         .json();
     assert_eq!(q["status"], "cancelled");
+    // A campaign with no runs recorded: statistics of nothing, an empty file.
+    let none = call(
+        r,
+        get(&format!("/v1/campaigns/{queued}/stats?by=fault_count"), t),
+    )
+    .await
+    .json();
+    assert_eq!(
+        (none["runs"].as_u64(), none["done"].as_u64()),
+        (Some(0), Some(0)),
+        "{none}"
+    );
+    assert!(none["all"]["success"]["rate"].is_null(), "{none}");
+    let empty = call(
+        r,
+        get(&format!("/v1/campaigns/{queued}/results.parquet"), t),
+    )
+    .await;
+    assert_eq!(empty.status, StatusCode::OK);
+    let n: usize = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(
+        axum::body::Bytes::from(empty.body),
+    )
+    .unwrap()
+    .build()
+    .unwrap()
+    .map(|b| b.unwrap().num_rows())
+    .sum();
+    assert_eq!(n, 0);
     // Live statistics while it runs: over the parts so far, never more than done.
     let start = Instant::now();
     loop {
