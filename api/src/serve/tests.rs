@@ -239,6 +239,7 @@ async fn every_listed_route_is_routed() {
             || (r.status == StatusCode::NOT_FOUND && r.error().1.contains("no such endpoint"));
         assert!(!fallback, "{method} {uri} is not routed: {}", r.status);
     }
+    std::fs::remove_dir_all(&data).ok();
 }
 
 #[tokio::test]
