@@ -1,4 +1,5 @@
-//! `gauntlet bench ...`: real-time factors, one core.
+//! `gauntlet bench ...`: real-time factors on one core, and the time a
+//! campaign summary takes.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -16,6 +17,26 @@ pub enum BenchCommand {
     Plant(PlantBenchArgs),
     /// Whole closed-loop flights (plant, sensors, FDD, CANCDO, ESO-PD, allocation, safety QP).
     Flight(FlightBenchArgs),
+    /// `campaign_stats` over a campaign directory's parts (what `campaign summary` and the HTTP service compute).
+    Stats(StatsBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct StatsBenchArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// Group by this column.
+    #[arg(long)]
+    by: Option<String>,
+    /// Add Clopper–Pearson intervals.
+    #[arg(long)]
+    clopper_pearson: bool,
+    /// Calls; the median and the fastest are reported.
+    #[arg(long, default_value_t = 10)]
+    repeat: u32,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -54,7 +75,52 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Plant(a) => plant(a),
         BenchCommand::Flight(a) => flight(a),
+        BenchCommand::Stats(a) => stats(a),
     }
+}
+
+fn stats(a: StatsBenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.repeat >= 1, "--repeat must be at least 1");
+    let (dir, _meta) = crate::campaign::store::CampaignDir::open(&a.dir)?;
+    let parts = dir.parts()?;
+    let query = gauntlet_reports::StatsQuery {
+        by: a.by.clone(),
+        metrics: None,
+        clopper_pearson: a.clopper_pearson,
+    };
+    let mut ms = Vec::new();
+    let mut result = None;
+    for _ in 0..a.repeat {
+        // Each call lists nothing and caches nothing: it reads the parts
+        // afresh, as the HTTP service does on every request (the OS page
+        // cache is warm after the first).
+        let start = Instant::now();
+        let stats = gauntlet_reports::campaign_stats(&parts, &query)?;
+        ms.push(start.elapsed().as_secs_f64() * 1e3);
+        result = Some(stats);
+    }
+    let stats = result.expect("repeat >= 1");
+    ms.sort_by(f64::total_cmp);
+    let (median, fastest) = (ms[ms.len() / 2], ms[0]);
+    if a.json {
+        let out = json!({
+            "benchmark": "stats", "dir": a.dir, "parts": parts.len(), "runs": stats.runs,
+            "by": a.by, "groups": stats.groups.len(), "repeat": a.repeat,
+            "median_ms": median, "fastest_ms": fastest,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "campaign_stats over {} parts, {} runs{}: {median:.1} ms per call (median of {}, fastest {fastest:.1} ms)",
+            parts.len(),
+            stats.runs,
+            a.by.as_ref()
+                .map(|b| format!(", by {b} ({} groups)", stats.groups.len()))
+                .unwrap_or_default(),
+            a.repeat
+        );
+    }
+    Ok(())
 }
 
 fn flight(a: FlightBenchArgs) -> anyhow::Result<()> {

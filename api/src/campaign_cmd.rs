@@ -1,6 +1,5 @@
 //! `gauntlet campaign ...`: run, resume, replay and summarise Monte Carlo campaigns.
 
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -11,7 +10,7 @@ use clap::{Args, Subcommand};
 use gauntlet_engine::campaign::spec::{Campaign, CampaignSpec, ScenarioSource};
 use gauntlet_engine::control::closed_loop::FlightSetup;
 use gauntlet_engine::control::timeseries::Timeseries;
-use gauntlet_reports::{proportion, summarize, IntervalMethod};
+use gauntlet_reports::{campaign_stats, GroupStats, StatsQuery, DEFAULT_METRICS};
 use serde_json::{json, Value};
 
 use crate::campaign::parquet_io::read_part;
@@ -412,195 +411,85 @@ pub fn same_bits(
     bits(&a) == bits(&b)
 }
 
-/// The metrics whose quantiles a summary shows.
-const SUMMARY_METRICS: [&str; 8] = [
-    "rrmse_pos_pct",
-    "rrmse_att_pct",
-    "mae_z_m",
-    "max_cross_track_m",
-    "control_effort_n",
-    "nmauee_inner_pct",
-    "fdd_detect_s",
-    "wall_time_ms",
-];
-
-/// A metric of a row by name (NaN for a run without a report). Read from the
-/// fields directly: the summary calls this for every row and metric.
-fn metric(row: &RunRow, name: &str) -> f64 {
-    if name == "wall_time_ms" {
-        return row.wall_time_ms;
-    }
-    let Some(r) = &row.report else {
-        return f64::NAN;
-    };
-    match name {
-        "rrmse_pos_pct" => r.rrmse_pos_pct,
-        "rrmse_att_pct" => r.rrmse_att_pct,
-        "mae_z_m" => r.mae_z_m,
-        "max_cross_track_m" => r.max_cross_track_m,
-        "control_effort_n" => r.control_effort_n,
-        "nmauee_inner_pct" => r.nmauee_inner_pct,
-        "fdd_detect_s" => r.fdd_detect_s.unwrap_or(f64::NAN),
-        "h1_violation_s" => r.h1_violation_s,
-        "h2_violation_s" => r.h2_violation_s,
-        "h3_violation_s" => r.h3_violation_s,
-        "h4_violation_s" => r.h4_violation_s,
-        other => unreachable!("summary metric `{other}` has no accessor"),
-    }
-}
-
-fn group_key(row: &RunRow, by: &str) -> anyhow::Result<String> {
-    Ok(match by {
-        "variant" => row.variant.clone(),
-        "outcome" => row.outcome.clone(),
-        "success" => row.success.to_string(),
-        "fault_count" => row.fault_count.to_string(),
-        "failed_rotors" => format!("{:?}", row.failed_rotors),
-        other => match row.parameters.iter().find(|(n, _)| n == other) {
-            Some((_, v)) => format!("{v}"),
-            None => {
-                let mut allowed = vec![
-                    "variant",
-                    "outcome",
-                    "success",
-                    "fault_count",
-                    "failed_rotors",
-                ]
-                .into_iter()
-                .map(String::from)
-                .collect::<Vec<_>>();
-                allowed.extend(row.parameters.iter().map(|(n, _)| n.clone()));
-                bail!(
-                    "--by {other}: no such column; allowed: {}",
-                    allowed.join(", ")
-                )
-            }
-        },
-    })
-}
-
-/// The summary of a set of rows (one group).
-fn summarise_rows(rows: &[&RunRow], cp: bool) -> anyhow::Result<Value> {
-    let n = rows.len() as u64;
-    let interval = |k: u64| -> anyhow::Result<Value> {
-        let w = proportion(k, n, 0.95, IntervalMethod::Wilson)?;
-        let mut v = json!({ "count": k, "rate": w.estimate, "wilson_95": [w.lower, w.upper] });
-        if cp {
-            let c = proportion(k, n, 0.95, IntervalMethod::ClopperPearson)?;
-            v["clopper_pearson_95"] = json!([c.lower, c.upper]);
-        }
-        Ok(v)
-    };
-    let successes = rows.iter().filter(|r| r.success).count() as u64;
-    let mut barriers = serde_json::Map::new();
-    for h in ["h1", "h2", "h3", "h4"] {
-        let violated = rows
-            .iter()
-            .filter(|r| metric(r, &format!("{h}_violation_s")) > 0.0)
-            .count() as u64;
-        barriers.insert(h.to_string(), interval(violated)?);
-    }
-    let mut metrics = serde_json::Map::new();
-    for m in SUMMARY_METRICS {
-        let values: Vec<f64> = rows.iter().map(|r| metric(r, m)).collect();
-        metrics.insert(m.to_string(), serde_json::to_value(summarize(&values))?);
-    }
-    let mut outcomes = BTreeMap::new();
-    for r in rows {
-        *outcomes.entry(r.outcome.clone()).or_insert(0u64) += 1;
-    }
-    Ok(json!({
-        "runs": n,
-        "success": interval(successes)?,
-        "barrier_violation": barriers,
-        "outcomes": outcomes,
-        "metrics": metrics,
-    }))
-}
-
+/// `campaign summary`: [`campaign_stats`] over the directory's complete
+/// parts, with the campaign's id, status and run counts around it.
 fn summary(a: SummaryArgs) -> anyhow::Result<()> {
     let (dir, meta) = CampaignDir::open(&a.dir)?;
-    let rows = read_rows(&dir)?;
-    if rows.is_empty() {
-        bail!("{}: no runs recorded yet", a.dir.display());
-    }
-    let all: Vec<&RunRow> = rows.iter().collect();
-    let mut out = json!({
-        "campaign": meta.id, "status": meta.status, "runs_total": meta.counts.total, "runs_recorded": rows.len(),
-        "all": summarise_rows(&all, a.clopper_pearson)?,
-    });
-    if let Some(by) = &a.by {
-        let mut groups: BTreeMap<String, Vec<&RunRow>> = BTreeMap::new();
-        for r in &rows {
-            groups.entry(group_key(r, by)?).or_default().push(r);
-        }
-        let mut g = serde_json::Map::new();
-        for (k, rs) in groups {
-            g.insert(k, summarise_rows(&rs, a.clopper_pearson)?);
-        }
-        out["by"] = json!(by);
-        out["groups"] = Value::Object(g);
-    }
+    let query = StatsQuery {
+        by: a.by.clone(),
+        metrics: None,
+        clopper_pearson: a.clopper_pearson,
+    };
+    let stats = campaign_stats(&dir.parts()?, &query)
+        .with_context(|| format!("summarising {}", a.dir.display()))?;
     if a.json {
+        // The statistics' own fields (runs, all, by, groups) plus the
+        // campaign's identity; `runs_recorded` (= `runs`) is kept for the
+        // users of the earlier output.
+        let mut out = serde_json::to_value(&stats)?;
+        let extra = json!({
+            "campaign": meta.id, "status": meta.status,
+            "runs_total": meta.counts.total, "runs_recorded": stats.runs,
+        });
+        if let (Some(out), Value::Object(extra)) = (out.as_object_mut(), extra) {
+            out.extend(extra);
+        }
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
     println!(
         "campaign {} ({}): {} of {} runs recorded",
-        meta.id,
-        meta.status,
-        rows.len(),
-        meta.counts.total
+        meta.id, meta.status, stats.runs, meta.counts.total
     );
-    print_group("all", &out["all"]);
-    if let Some(groups) = out.get("groups").and_then(Value::as_object) {
-        for (k, v) in groups {
-            print_group(&format!("{} = {k}", a.by.as_deref().unwrap_or("")), v);
-        }
+    print_group("all", &stats.all);
+    for g in &stats.groups {
+        let key = match &g.key {
+            Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        print_group(&format!("{} = {key}", a.by.as_deref().unwrap_or("")), g);
     }
     Ok(())
 }
 
-fn print_group(title: &str, g: &Value) {
-    let s = &g["success"];
-    let w = &s["wilson_95"];
+/// One group as text; `–` for what a group without runs does not have.
+fn print_group(title: &str, g: &GroupStats) {
+    let num = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.4}"));
+    let interval =
+        |i: Option<[f64; 2]>| i.map_or("–".to_string(), |[lo, hi]| format!("[{lo:.4}, {hi:.4}]"));
+    let s = &g.success;
     println!(
-        "\n{title}: {} runs, success {:.4} (95 % Wilson [{:.4}, {:.4}]){}",
-        g["runs"],
-        s["rate"].as_f64().unwrap_or(f64::NAN),
-        w[0].as_f64().unwrap_or(f64::NAN),
-        w[1].as_f64().unwrap_or(f64::NAN),
-        s.get("clopper_pearson_95")
-            .map(|c| format!(
-                ", Clopper–Pearson [{:.4}, {:.4}]",
-                c[0].as_f64().unwrap_or(f64::NAN),
-                c[1].as_f64().unwrap_or(f64::NAN)
-            ))
+        "\n{title}: {} runs, success {} (95 % Wilson {}){}",
+        g.runs,
+        num(s.rate),
+        interval(s.wilson_95),
+        s.clopper_pearson_95
+            .map(|c| format!(", Clopper–Pearson {}", interval(Some(c))))
             .unwrap_or_default()
     );
-    println!("  outcomes: {}", g["outcomes"]);
-    for h in ["h1", "h2", "h3", "h4"] {
-        let b = &g["barrier_violation"][h];
+    println!(
+        "  outcomes: {}",
+        serde_json::to_string(&g.outcomes).unwrap_or_default()
+    );
+    for (h, b) in &g.barrier_violation {
         println!(
-            "  {h} violated in {:.4} of runs (95 % Wilson [{:.4}, {:.4}])",
-            b["rate"].as_f64().unwrap_or(f64::NAN),
-            b["wilson_95"][0].as_f64().unwrap_or(f64::NAN),
-            b["wilson_95"][1].as_f64().unwrap_or(f64::NAN)
+            "  {h} violated in {} of runs (95 % Wilson {})",
+            num(b.rate),
+            interval(b.wilson_95)
         );
     }
     println!(
         "  {:<18} {:>10} {:>10} {:>10} {:>10}",
         "metric", "p50", "p90", "p99", "max"
     );
-    for m in SUMMARY_METRICS {
-        let v = &g["metrics"][m];
-        let f = |k: &str| v[k].as_f64().map_or("–".to_string(), |x| format!("{x:.4}"));
+    for m in DEFAULT_METRICS {
+        let Some(v) = g.metrics.get(m) else { continue };
         println!(
             "  {m:<18} {:>10} {:>10} {:>10} {:>10}",
-            f("p50"),
-            f("p90"),
-            f("p99"),
-            f("max")
+            num(v.p50),
+            num(v.p90),
+            num(v.p99),
+            num(v.max)
         );
     }
 }

@@ -318,8 +318,8 @@ fn summary_reports_success_with_intervals_grouped() {
     assert!((rate - successes as f64 / 12.0).abs() < 1e-12);
     let w = &v["all"]["success"]["wilson_95"];
     assert!(w[0].as_f64().unwrap() <= rate && rate <= w[1].as_f64().unwrap());
-    let groups = v["groups"].as_object().unwrap();
-    let grouped: u64 = groups.values().map(|g| g["runs"].as_u64().unwrap()).sum();
+    let groups = v["groups"].as_array().unwrap();
+    let grouped: u64 = groups.iter().map(|g| g["runs"].as_u64().unwrap()).sum();
     assert_eq!(grouped, 12);
     let bad = gauntlet(&[
         "campaign",

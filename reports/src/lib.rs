@@ -1,7 +1,9 @@
-//! Interval statistics for Gauntlet campaign summaries (issue #4): success
-//! rates and per-barrier violation rates as [`Proportion`]s with a Wilson
-//! (default) or Clopper–Pearson confidence interval, and metric
-//! distributions as type 7 (numpy-default) [`quantiles`] and [`Summary`]s.
+//! Statistics for Gauntlet campaigns: success rates and per-barrier
+//! violation rates as [`Proportion`]s with a Wilson (default) or
+//! Clopper–Pearson confidence interval, metric distributions as type 7
+//! (numpy-default) [`quantiles`] and [`Summary`]s (issue #4), and
+//! [`campaign_stats`], which computes all of them with polars over a
+//! campaign's Parquet parts, optionally grouped by a column (issue #5).
 //!
 //! The numbers end up in safety cases, so every definition is stated in the
 //! function's documentation, precisely enough to reproduce in numpy, R or
@@ -35,10 +37,15 @@
 #![deny(missing_docs)]
 
 mod binomial;
+mod campaign_stats;
 mod error;
 mod proportion;
 mod quantile;
 
+pub use campaign_stats::{
+    campaign_stats, CampaignStats, CampaignStatsError, GroupStats, RateStats, StatsQuery, BARRIERS,
+    DEFAULT_METRICS,
+};
 pub use error::StatsError;
 pub use proportion::{clopper_pearson, proportion, wilson, IntervalMethod, Proportion, MAX_TRIALS};
 pub use quantile::{quantiles, summarize, Summary};

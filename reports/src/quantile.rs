@@ -117,7 +117,9 @@ pub struct Summary {
     pub p99: Option<f64>,
     /// Largest value.
     pub max: Option<f64>,
-    /// Arithmetic mean, by compensated (Neumaier) summation.
+    /// Arithmetic mean: by compensated (Neumaier) summation in
+    /// [`summarize`]; polars' float sum divided by `count` in
+    /// [`campaign_stats`](crate::campaign_stats).
     pub mean: Option<f64>,
 }
 

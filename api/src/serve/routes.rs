@@ -24,7 +24,7 @@ use super::progress::ProgressView;
 use super::queue::{CancelOutcome, Scheduler};
 use super::registry::{Entry, Registry, Status};
 use super::rows::{concat_parts, row_json};
-use super::stats::{campaign_stats, StatsCache, StatsError, StatsQuery};
+use super::stats::{campaign_stats, is_bad_column, StatsCache, StatsQuery};
 use crate::campaign::parquet_io::{read_part, read_run_indices};
 use crate::campaign::row::RunRow;
 use crate::campaign::store::{now_unix_s, CampaignDir, CampaignMeta, Counts};
@@ -534,9 +534,12 @@ async fn stats(
             let s = tokio::task::spawn_blocking(move || campaign_stats(&p, &qq))
                 .await
                 .map_err(ApiError::internal)?
-                .map_err(|err| match err {
-                    StatsError::BadColumn(m) => ApiError::bad_request("unknown_column", m),
-                    StatsError::Io(e) => ApiError::internal(e),
+                .map_err(|err| {
+                    if is_bad_column(&err) {
+                        ApiError::bad_request("unknown_column", err.to_string())
+                    } else {
+                        ApiError::internal(err)
+                    }
                 })?;
             let s = Arc::new(s);
             app.stats.put(&id, &query, parts, s.clone());
