@@ -17,7 +17,7 @@ use serde_json::{json, Value};
 use crate::campaign::parquet_io::read_part;
 use crate::campaign::row::RunRow;
 use crate::campaign::runner::{fly_plan, run_missing, Progress};
-use crate::campaign::store::{now_unix_s, CampaignDir, CampaignMeta, Counts};
+use crate::campaign::store::{now_unix_s, CampaignDir, CampaignMeta};
 
 #[derive(Debug, Subcommand)]
 pub enum CampaignCommand {
@@ -255,21 +255,7 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
         .and_then(|s| s.to_str())
         .unwrap_or("campaign")
         .to_string();
-    let meta = CampaignMeta {
-        id,
-        spec: campaign.spec.clone(),
-        scenario_source: source,
-        status: "running".into(),
-        engine_version: env!("CARGO_PKG_VERSION").into(),
-        git_revision: option_env!("GAUNTLET_GIT_REVISION").map(str::to_string),
-        started_at_unix_s: now_unix_s(),
-        finished_at_unix_s: None,
-        counts: Counts {
-            total: campaign.spec.runs,
-            done: 0,
-            failed: 0,
-        },
-    };
+    let meta = CampaignMeta::fresh(id, &campaign, source, "running");
     let dir = CampaignDir::create(&out, &meta)?;
     let meta = fly_missing(&dir, meta, &campaign, n)?;
     finish(&dir, &meta, a.json)?;

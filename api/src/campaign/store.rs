@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use gauntlet_engine::campaign::spec::CampaignSpec;
+use gauntlet_engine::campaign::spec::{Campaign, CampaignSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::campaign::parquet_io::read_run_indices;
@@ -33,6 +33,28 @@ pub struct CampaignMeta {
     pub finished_at_unix_s: Option<u64>,
     /// Runs recorded so far, successes among them, and panicked runs.
     pub counts: Counts,
+}
+
+impl CampaignMeta {
+    /// The metadata of a campaign not yet flown: this build's version and git
+    /// revision, started now, no run recorded.
+    pub fn fresh(id: String, campaign: &Campaign, scenario_source: String, status: &str) -> Self {
+        Self {
+            id,
+            spec: campaign.spec.clone(),
+            scenario_source,
+            status: status.into(),
+            engine_version: env!("CARGO_PKG_VERSION").into(),
+            git_revision: option_env!("GAUNTLET_GIT_REVISION").map(str::to_string),
+            started_at_unix_s: now_unix_s(),
+            finished_at_unix_s: None,
+            counts: Counts {
+                total: campaign.spec.runs,
+                done: 0,
+                failed: 0,
+            },
+        }
+    }
 }
 
 /// Run counts.

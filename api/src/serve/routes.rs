@@ -27,7 +27,7 @@ use super::rows::{concat_parts, row_json};
 use super::stats::{campaign_stats, StatsCache, StatsError, StatsQuery};
 use crate::campaign::parquet_io::{read_part, read_run_indices};
 use crate::campaign::row::RunRow;
-use crate::campaign::store::{now_unix_s, CampaignDir, CampaignMeta, Counts};
+use crate::campaign::store::{CampaignDir, CampaignMeta};
 
 /// Every route as (method, path template), as the router serves them; the
 /// OpenAPI document must list exactly these (a test checks).
@@ -418,21 +418,7 @@ fn create(app: &App, spec: CampaignSpec, toml_text: Option<&str>) -> Result<Entr
         if dir.exists() {
             continue;
         }
-        let meta = CampaignMeta {
-            id: id.clone(),
-            spec: campaign.spec.clone(),
-            scenario_source: source.clone(),
-            status: "queued".into(),
-            engine_version: env!("CARGO_PKG_VERSION").into(),
-            git_revision: option_env!("GAUNTLET_GIT_REVISION").map(str::to_string),
-            started_at_unix_s: now_unix_s(),
-            finished_at_unix_s: None,
-            counts: Counts {
-                total: campaign.spec.runs,
-                done: 0,
-                failed: 0,
-            },
-        };
+        let meta = CampaignMeta::fresh(id.clone(), &campaign, source.clone(), "queued");
         // The directory first: a registry row always has its directory.
         CampaignDir::create(&dir, &meta)?;
         if app.registry.insert(&id, &name, campaign.spec.runs, &dir)? {
