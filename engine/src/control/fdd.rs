@@ -1093,6 +1093,53 @@ mod tests {
     }
 
     #[test]
+    fn cholesky_kernels_match_an_explicit_inverse() {
+        // Random dense SPD Y at n = 5 (runtime size) and 18 (compile-time size):
+        // the step solves Y δ = g and the covariance diagonal is diag(Y⁻¹), both
+        // against nalgebra's LU inverse, to 1e-10 relative.
+        for n in [5, 18] {
+            let mut rng = ChaCha8Rng::seed_from_u64(11);
+            let a = DMatrix::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
+            let y = &a * a.transpose() + DMatrix::identity(n, n) * 0.1;
+            let g: Vec<f64> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            let inv = y.clone().try_inverse().unwrap();
+            let want_step = &inv * nalgebra::DVector::from_column_slice(&g);
+            let mut step = g.clone();
+            let mut l = vec![0.0; n * n];
+            assert!(with_const_n!(
+                n,
+                solve_step(y.as_slice(), &mut step, &mut l)
+            ));
+            let mut linv = vec![0.0; n * n];
+            let mut diag = vec![0.0; n];
+            with_const_n!(n, covariance_diagonal(&l, &mut linv, &mut diag));
+            let step_err = (nalgebra::DVector::from_column_slice(&step) - &want_step).amax();
+            assert!(
+                step_err <= 1e-10 * want_step.amax(),
+                "n = {n}: δ off by {step_err}"
+            );
+            for j in 0..n {
+                let rel = (diag[j] - inv[(j, j)]).abs() / inv[(j, j)];
+                assert!(
+                    rel < 1e-10,
+                    "n = {n}, N_{j}{j}: {} vs {}",
+                    diag[j],
+                    inv[(j, j)]
+                );
+            }
+            // Not positive definite: refused, g untouched.
+            let mut bad = y.clone();
+            bad[(n - 1, n - 1)] = -1.0;
+            let mut g2 = g.clone();
+            assert!(!with_const_n!(
+                n,
+                solve_step(bad.as_slice(), &mut g2, &mut l)
+            ));
+            assert_eq!(g2, g);
+        }
+    }
+
+    #[test]
     fn update_runs_the_batch_rls() {
         // Through the public path, N = 3 with attitude rows: one step from α̂ = 1,
         // N(0) = n0 I must equal clamp(batch (53)–(54)) on the rows rebuilt from the
