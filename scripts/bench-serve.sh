@@ -2,7 +2,9 @@
 # Latency of `GET /v1/campaigns/{id}` and `GET /v1/campaigns/{id}/stats` on a
 # 100 000-row campaign, on loopback, while another campaign keeps every core
 # busy (issue #5 "Speed"). Measured twice: simulation threads at the default
-# niceness (10) and at 0, to show what lowering their priority buys.
+# niceness (10) and at 0, to show what lowering their priority buys. Repeated
+# /stats queries are answered from the server's cache; 20 distinct queries
+# (one metric each) show what a query costs when computed from the Parquet.
 #
 #   scripts/bench-serve.sh [RUNS] [REQUESTS]      (defaults 100000, 500)
 #
@@ -43,6 +45,20 @@ measure() { # label path
   awk -v label="$1" '{ v[NR] = $1 * 1000 } END {
     p50 = v[int(0.50 * NR + 0.999999)]; p99 = v[int(0.99 * NR + 0.999999)];
     printf "  %-34s p50 %7.2f ms   p99 %7.2f ms   (max %.2f ms, %d requests)\n", label, p50, p99, v[NR], NR }' "$f"
+}
+
+# p50 and max of uncached `/stats` queries: each names a different metric, so
+# each is a new cache entry and is computed from the Parquet.
+COLD_METRICS="mae_x_m mae_y_m mae_z_m rmse_pos_m rrmse_att_pct rrmse_pos_pct nmauee_inner_pct
+nmauee_outer_pct control_effort_n fdd_mae fdd_detect_s h1_min h2_min h3_min h4_min
+max_cross_track_m qp_solves qp_infeasible sim_time_s wall_time_ms"
+measure_cold() { # label query-suffix
+  local f=$DATA/cold.txt
+  for m in $COLD_METRICS; do
+    curl -s -o /dev/null -w '%{time_total}\n' "$BASE/v1/campaigns/$BIG/stats?metrics=$m$2"
+  done | sort -g >"$f"
+  awk -v label="$1" '{ v[NR] = $1 * 1000 } END {
+    printf "  %-34s p50 %7.2f ms   max %7.2f ms   (%d distinct queries)\n", label, v[int(0.50 * NR + 0.999999)], v[NR], NR }' "$f"
 }
 
 big_spec() {
@@ -88,6 +104,8 @@ echo "simulation threads at niceness 10 (the default), both cores busy with '$BU
 measure "GET /v1/campaigns/{id}" "/v1/campaigns/$BIG"
 measure "GET /v1/campaigns/{id}/stats" "/v1/campaigns/$BIG/stats"
 measure "GET /v1/campaigns/{id}/stats?by=..." "/v1/campaigns/$BIG/stats?by=fault_count"
+measure_cold "uncached /stats?metrics=M" ""
+measure_cold "uncached /stats?metrics=M&by=..." "&by=fault_count"
 stop
 # Same data directory: the busy campaign resumes (the stats cache is cold again).
 start 0

@@ -15,62 +15,10 @@ use serde_json::{json, Map, Value};
 use crate::campaign::parquet_io::{write_part, Access, Column, HEAD_COLUMNS, TAIL_COLUMNS};
 use crate::campaign::row::RunRow;
 
-/// A column of a campaign's rows, resolved once by name.
-#[derive(Clone, Copy)]
-pub enum ColumnRef {
-    Fixed(&'static Column),
-    /// The k-th sampled parameter.
-    Parameter(usize),
-}
-
-impl ColumnRef {
-    /// Whether the column holds numbers (integers or floats), i.e. can be a metric.
-    pub fn is_numeric(&self) -> bool {
-        match self {
-            ColumnRef::Parameter(_) => true,
-            ColumnRef::Fixed(c) => matches!(
-                c.access,
-                Access::U64(..)
-                    | Access::U32(..)
-                    | Access::F64(..)
-                    | Access::ReportF64(..)
-                    | Access::ReportOptF64(..)
-                    | Access::ReportU32(..)
-                    | Access::ReportU64(..)
-            ),
-        }
-    }
-}
-
-/// Every column name in file order, given the campaign's parameter names.
-pub fn column_names(parameters: &[String]) -> Vec<String> {
-    HEAD_COLUMNS
-        .iter()
-        .map(|c| c.name.to_string())
-        .chain(parameters.iter().cloned())
-        .chain(TAIL_COLUMNS.iter().map(|c| c.name.to_string()))
-        .collect()
-}
-
-/// The column called `name`, or None.
-pub fn resolve(name: &str, parameters: &[String]) -> Option<ColumnRef> {
-    if let Some(k) = parameters.iter().position(|p| p == name) {
-        return Some(ColumnRef::Parameter(k));
-    }
-    HEAD_COLUMNS
-        .iter()
-        .chain(TAIL_COLUMNS.iter())
-        .find(|c| c.name == name)
-        .map(ColumnRef::Fixed)
-}
-
-/// A row's value in `col` as JSON: null where the Parquet cell is null
-/// (report columns of a panicked run) and for NaN, which JSON cannot hold.
-pub fn cell(row: &RunRow, col: ColumnRef) -> Value {
-    let Column { access, .. } = match col {
-        ColumnRef::Parameter(k) => return json!(row.parameters[k].1),
-        ColumnRef::Fixed(c) => c,
-    };
+/// A row's value in one of the fixed columns as JSON: null where the Parquet
+/// cell is null (report columns of a panicked run) and for NaN, which JSON
+/// cannot hold.
+fn cell(row: &RunRow, Column { access, .. }: &Column) -> Value {
     let rep = row.report.as_ref();
     match *access {
         Access::Str(get, _) => json!(get(row)),
@@ -89,22 +37,17 @@ pub fn cell(row: &RunRow, col: ColumnRef) -> Value {
     }
 }
 
-/// The row's numeric value in `col` as f64 (NaN for null).
-pub fn number(row: &RunRow, col: ColumnRef) -> f64 {
-    cell(row, col).as_f64().unwrap_or(f64::NAN)
-}
-
 /// The whole row as one JSON object, keys in Parquet column order.
 pub fn row_json(row: &RunRow) -> Value {
     let mut m = Map::new();
     for c in HEAD_COLUMNS {
-        m.insert(c.name.to_string(), cell(row, ColumnRef::Fixed(c)));
+        m.insert(c.name.to_string(), cell(row, c));
     }
     for (name, v) in &row.parameters {
         m.insert(name.clone(), json!(v));
     }
     for c in TAIL_COLUMNS {
-        m.insert(c.name.to_string(), cell(row, ColumnRef::Fixed(c)));
+        m.insert(c.name.to_string(), cell(row, c));
     }
     Value::Object(m)
 }
