@@ -438,16 +438,34 @@ fn summary(a: SummaryArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A proportion with enough decimals that one off 0 or 1 never prints as
+/// exactly 0 or 1: two significant digits of its distance to the nearer end,
+/// and at least four decimals (100 000 successes of 100 000 have a Wilson
+/// lower bound of 0.999962, which four decimals would show as 1.0000).
+fn proportion_text(x: f64) -> String {
+    let d = x.min(1.0 - x);
+    let decimals = if d > 0.0 && d.is_finite() {
+        ((-d.log10()).ceil() as usize + 1).clamp(4, 12)
+    } else {
+        4
+    };
+    format!("{x:.decimals$}")
+}
+
 /// One group as text; `–` for what a group without runs does not have.
 fn print_group(title: &str, g: &GroupStats) {
     let num = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.4}"));
-    let interval =
-        |i: Option<[f64; 2]>| i.map_or("–".to_string(), |[lo, hi]| format!("[{lo:.4}, {hi:.4}]"));
+    let rate = |x: Option<f64>| x.map_or("–".to_string(), proportion_text);
+    let interval = |i: Option<[f64; 2]>| {
+        i.map_or("–".to_string(), |[lo, hi]| {
+            format!("[{}, {}]", proportion_text(lo), proportion_text(hi))
+        })
+    };
     let s = &g.success;
     println!(
         "\n{title}: {} runs, success {} (95 % Wilson {}){}",
         g.runs,
-        num(s.rate),
+        rate(s.rate),
         interval(s.wilson_95),
         s.clopper_pearson_95
             .map(|c| format!(", Clopper–Pearson {}", interval(Some(c))))
@@ -460,7 +478,7 @@ fn print_group(title: &str, g: &GroupStats) {
     for (h, b) in &g.barrier_violation {
         println!(
             "  {h} violated in {} of runs (95 % Wilson {})",
-            num(b.rate),
+            rate(b.rate),
             interval(b.wilson_95)
         );
     }
@@ -477,5 +495,22 @@ fn print_group(title: &str, g: &GroupStats) {
             num(v.p99),
             num(v.max)
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::proportion_text;
+
+    #[test]
+    fn proportions_near_the_ends_keep_their_distance_from_them() {
+        // 100 000 of 100 000: Wilson's lower bound n/(n + z²) = 100000/100003.8415
+        // = 0.99996159 (z = 1.959964), which four decimals would round to 1.
+        assert_eq!(proportion_text(100_000.0 / 100_003.841_459), "0.999962");
+        assert_eq!(proportion_text(8.8e-4), "0.00088");
+        assert_eq!(proportion_text(0.0434), "0.0434");
+        assert_eq!(proportion_text(0.003), "0.0030");
+        assert_eq!(proportion_text(0.0), "0.0000");
+        assert_eq!(proportion_text(1.0), "1.0000");
     }
 }
