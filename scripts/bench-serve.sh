@@ -55,7 +55,10 @@ max_cross_track_m qp_solves qp_infeasible sim_time_s wall_time_ms"
 measure_cold() { # label query-suffix
   local f=$DATA/cold.txt
   for m in $COLD_METRICS; do
-    curl -s -o /dev/null -w '%{time_total}\n' "$BASE/v1/campaigns/$BIG/stats?metrics=$m$2"
+    # An error answer would be fast and flatter the figure: only 200s count.
+    local out; out=$(curl -s -o /dev/null -w '%{http_code} %{time_total}' "$BASE/v1/campaigns/$BIG/stats?metrics=$m$2")
+    [ "${out% *}" = 200 ] || { echo "/stats?metrics=$m$2 answered ${out% *}" >&2; exit 1; }
+    echo "${out#* }"
   done | sort -g >"$f"
   awk -v label="$1" '{ v[NR] = $1 * 1000 } END {
     printf "  %-34s p50 %7.2f ms   max %7.2f ms   (%d distinct queries)\n", label, v[int(0.50 * NR + 0.999999)], v[NR], NR }' "$f"
