@@ -53,7 +53,7 @@ use serde_json::Value;
 pub use error::CampaignStatsError;
 pub use plan::{BARRIERS, DEFAULT_METRICS};
 
-use crate::Summary;
+use crate::{summarize, Summary};
 
 /// What to compute.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -176,16 +176,7 @@ fn empty(query: &StatsQuery, metrics: &[String]) -> CampaignStats {
         wilson_95: None,
         clopper_pearson_95: None,
     };
-    let nothing = Summary {
-        count: 0,
-        nan_count: 0,
-        min: None,
-        p50: None,
-        p90: None,
-        p99: None,
-        max: None,
-        mean: None,
-    };
+    let nothing = summarize(&[]);
     CampaignStats {
         runs: 0,
         all: GroupStats {
