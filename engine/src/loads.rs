@@ -109,69 +109,104 @@ pub fn airframe_loads(
     let mut moment = Vector3::zeros();
     let mut momentum_z = 0.0;
     let mut momentum_z_dot = 0.0;
-    for (j, geo) in vehicle.rotors.iter().enumerate() {
-        let omega = rotor_speed[j];
-        let alpha = inputs.alpha[j];
-        // Eq. 7: airspeed of rotor j, body axes.
-        let v_r = v_air_b + w.cross(&geo.position_b);
-        let mut load = RotorLoad::default();
-        let mut f_rotor = Vector3::zeros();
-        if omega >= p.rotor.min_speed_rad_s && omega > 0.0 {
-            let tip = omega * radius;
-            let v_h = (v_r.x * v_r.x + v_r.y * v_r.y).sqrt();
-            let lambda_c = -v_r.z / tip; // eq. 18a in NED (DESIGN.md §3.2)
-            let mu = v_h / tip; // eq. 18d
-            let lambda_i = rotor::solve_inflow(&p.rotor, lambda_c, mu, lambda_guess[j]);
-            lambda_guess[j] = lambda_i;
-            let c = rotor::coefficients(
-                &p.rotor,
-                &Inflow {
-                    lambda_c,
-                    lambda_i,
-                    mu,
-                },
-            );
-            let w2 = omega * omega;
-            let k_g = if opt.ground_effect {
-                let hub_altitude = altitude - r_row3.dot(&geo.position_b);
-                rotor::ground_effect_factor(radius, hub_altitude)
-            } else {
-                1.0
-            };
-            load.thrust_n = alpha * k_g * vehicle.disc_force_factor * c.cf * w2; // eqs. 16a, 20, 72a
-            load.torque_nm = alpha * vehicle.disc_torque_factor * c.ctau * w2; // eqs. 16c, 72b
-            if opt.h_forces && v_h > 1e-9 {
-                // Eq. 16b, opposing the in-plane airspeed (DESIGN.md §3.12), eq. 72c.
-                let h = alpha * vehicle.disc_force_factor * c.ch * w2;
-                load.h_force_b = [-h * v_r.x / v_h, -h * v_r.y / v_h];
+    // Rotors go in chunks, each in three passes: airspeeds and inflow inputs,
+    // the inflow solves of all the chunk's turning rotors together
+    // (`solve_inflow_lanes`, whose interleaving hides the Newton chains'
+    // latency), then the loads. Per rotor the arithmetic is that of one pass.
+    const CHUNK: usize = 24;
+    let n = vehicle.rotors.len();
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let mut v_r = [Vector3::zeros(); CHUNK];
+        let mut v_h = [0.0; CHUNK];
+        // The turning rotors, compacted: rotor index, λ_c, μ, λ_i.
+        let mut turning = [0usize; CHUNK];
+        let mut lc = [0.0; CHUNK];
+        let mut mu = [0.0; CHUNK];
+        let mut li = [0.0; CHUNK];
+        let mut count = 0;
+        for j in start..end {
+            let k = j - start;
+            // Eq. 7: airspeed of rotor j, body axes.
+            v_r[k] = v_air_b + w.cross(&vehicle.rotors[j].position_b);
+            let omega = rotor_speed[j];
+            if omega >= p.rotor.min_speed_rad_s && omega > 0.0 {
+                let tip = omega * radius;
+                v_h[k] = (v_r[k].x * v_r[k].x + v_r[k].y * v_r[k].y).sqrt();
+                turning[count] = j;
+                lc[count] = -v_r[k].z / tip; // eq. 18a in NED (DESIGN.md §3.2)
+                mu[count] = v_h[k] / tip; // eq. 18d
+                li[count] = lambda_guess[j];
+                count += 1;
             }
-            load.lambda_i = lambda_i;
-            load.induced_velocity_m_s = lambda_i * tip;
         }
-        if opt.rod_drag {
-            // Eq. 9: 3·½ρ C_D,rod S_rod x|x|, x = −w_R + v_i (DESIGN.md §3.2). A
-            // rotor at effectiveness α makes α of its thrust, so by momentum
-            // theory its slipstream is √α of v_i (our reading; eq. 72 is silent).
-            let slipstream = if alpha == 1.0 { 1.0 } else { alpha.sqrt() };
-            let x = -v_r.z + slipstream * load.induced_velocity_m_s;
-            load.rod_force_n = rod_factor * x * x.abs();
+        rotor::solve_inflow_lanes(&p.rotor, &lc[..count], &mu[..count], &mut li[..count]);
+        let mut next_turning = 0;
+        for j in start..end {
+            let k = j - start;
+            let geo = &vehicle.rotors[j];
+            let omega = rotor_speed[j];
+            let alpha = inputs.alpha[j];
+            let v_r = v_r[k];
+            let mut load = RotorLoad::default();
+            let mut f_rotor = Vector3::zeros();
+            if next_turning < count && turning[next_turning] == j {
+                let (lambda_c, mu, lambda_i) =
+                    (lc[next_turning], mu[next_turning], li[next_turning]);
+                next_turning += 1;
+                let tip = omega * radius;
+                let v_h = v_h[k];
+                lambda_guess[j] = lambda_i;
+                let c = rotor::coefficients(
+                    &p.rotor,
+                    &Inflow {
+                        lambda_c,
+                        lambda_i,
+                        mu,
+                    },
+                );
+                let w2 = omega * omega;
+                let k_g = if opt.ground_effect {
+                    let hub_altitude = altitude - r_row3.dot(&geo.position_b);
+                    rotor::ground_effect_factor(radius, hub_altitude)
+                } else {
+                    1.0
+                };
+                load.thrust_n = alpha * k_g * vehicle.disc_force_factor * c.cf * w2; // eqs. 16a, 20, 72a
+                load.torque_nm = alpha * vehicle.disc_torque_factor * c.ctau * w2; // eqs. 16c, 72b
+                if opt.h_forces && v_h > 1e-9 {
+                    // Eq. 16b, opposing the in-plane airspeed (DESIGN.md §3.12), eq. 72c.
+                    let h = alpha * vehicle.disc_force_factor * c.ch * w2;
+                    load.h_force_b = [-h * v_r.x / v_h, -h * v_r.y / v_h];
+                }
+                load.lambda_i = lambda_i;
+                load.induced_velocity_m_s = lambda_i * tip;
+            }
+            if opt.rod_drag {
+                // Eq. 9: 3·½ρ C_D,rod S_rod x|x|, x = −w_R + v_i (DESIGN.md §3.2). A
+                // rotor at effectiveness α makes α of its thrust, so by momentum
+                // theory its slipstream is √α of v_i (our reading; eq. 72 is silent).
+                let slipstream = if alpha == 1.0 { 1.0 } else { alpha.sqrt() };
+                let x = -v_r.z + slipstream * load.induced_velocity_m_s;
+                load.rod_force_n = rod_factor * x * x.abs();
+            }
+            f_rotor.x = load.h_force_b[0];
+            f_rotor.y = load.h_force_b[1];
+            // Eq. 12 (thrust up, −z_B) plus the rods' download under the same hub.
+            f_rotor.z = load.rod_force_n - load.thrust_n;
+            force += f_rotor;
+            // Eqs. 10, 13: s_Rj × f_Rj (gives −f ℓ sinβ, f ℓ cosβ, and the h_r H terms) and −ε τ.
+            moment += geo.position_b.cross(&f_rotor);
+            moment.z -= geo.spin * load.torque_nm;
+            // Eqs. 21–23: the motor sees the drag torque the propeller actually makes.
+            load.current_a = motor::current(&p.motor, inputs.throttle[j], omega);
+            load.omega_dot = motor::omega_dot(&p.motor, load.current_a, omega, load.torque_nm);
+            if opt.rotor_gyroscopics {
+                momentum_z += p.motor.rotor_inertia_kg_m2 * geo.spin * omega;
+                momentum_z_dot += p.motor.rotor_inertia_kg_m2 * geo.spin * load.omega_dot;
+            }
+            rotors[j] = load;
         }
-        f_rotor.x = load.h_force_b[0];
-        f_rotor.y = load.h_force_b[1];
-        // Eq. 12 (thrust up, −z_B) plus the rods' download under the same hub.
-        f_rotor.z = load.rod_force_n - load.thrust_n;
-        force += f_rotor;
-        // Eqs. 10, 13: s_Rj × f_Rj (gives −f ℓ sinβ, f ℓ cosβ, and the h_r H terms) and −ε τ.
-        moment += geo.position_b.cross(&f_rotor);
-        moment.z -= geo.spin * load.torque_nm;
-        // Eqs. 21–23: the motor sees the drag torque the propeller actually makes.
-        load.current_a = motor::current(&p.motor, inputs.throttle[j], omega);
-        load.omega_dot = motor::omega_dot(&p.motor, load.current_a, omega, load.torque_nm);
-        if opt.rotor_gyroscopics {
-            momentum_z += p.motor.rotor_inertia_kg_m2 * geo.spin * omega;
-            momentum_z_dot += p.motor.rotor_inertia_kg_m2 * geo.spin * load.omega_dot;
-        }
-        rotors[j] = load;
     }
     if opt.body_drag {
         // Eq. 9, first term.

@@ -71,6 +71,44 @@ const NEWTON_STEP_TOLERANCE: f64 = 1e-6;
 /// Bisection stops at this bracket width.
 const BISECTION_TOLERANCE: f64 = 1e-14;
 
+/// One Newton iteration's verdict on eq. 19 (see [`solve_inflow`]).
+enum NewtonStep {
+    /// The step was below the tolerance: this is the root.
+    Converged(f64),
+    /// Take this iterate and go on.
+    Continue(f64),
+    /// Not on the descending branch, or the step left λ_i ≥ 0: bisect instead.
+    Fallback,
+}
+
+/// Initial iterate of Newton's method from the caller's guess.
+#[inline]
+fn newton_start(guess: f64) -> f64 {
+    if guess.is_finite() && guess > 0.0 {
+        guess
+    } else {
+        0.1
+    }
+}
+
+#[inline]
+fn newton_step(p: &RotorParams, x: f64, lambda_c: f64, mu2: f64) -> NewtonStep {
+    let (g, dg) = residual(p, x, lambda_c, mu2);
+    if dg >= 0.0 || !dg.is_finite() {
+        return NewtonStep::Fallback; // not the descending branch
+    }
+    let next = x - g / dg;
+    if !(next >= 0.0) {
+        return NewtonStep::Fallback; // overshoot below zero, or no positive root
+    }
+    // Quadratic convergence: after a step this small the error is ~step².
+    if (next - x).abs() <= NEWTON_STEP_TOLERANCE {
+        NewtonStep::Converged(next)
+    } else {
+        NewtonStep::Continue(next)
+    }
+}
+
 /// Solves eq. 19, c1 + c2(λ_i + λ_c) + c3 μ² − 4 λ_i √((λ_i + λ_c)² + μ²) = 0,
 /// for λ_i ≥ 0: Newton–Raphson from `guess` (the previous step's value), with a
 /// bisection fallback on a bracket (DESIGN.md §3.3). Where the left side is
@@ -78,27 +116,75 @@ const BISECTION_TOLERANCE: f64 = 1e-14;
 /// In the vortex-ring state the root found is accepted as is.
 pub fn solve_inflow(p: &RotorParams, lambda_c: f64, mu: f64, guess: f64) -> f64 {
     let mu2 = mu * mu;
-    let mut x = if guess.is_finite() && guess > 0.0 {
-        guess
-    } else {
-        0.1
-    };
+    let mut x = newton_start(guess);
     for _ in 0..NEWTON_ITERATIONS {
-        let (g, dg) = residual(p, x, lambda_c, mu2);
-        if dg >= 0.0 || !dg.is_finite() {
-            break; // not the descending branch: fall back
+        match newton_step(p, x, lambda_c, mu2) {
+            NewtonStep::Converged(root) => return root,
+            NewtonStep::Continue(next) => x = next,
+            NewtonStep::Fallback => break,
         }
-        let next = x - g / dg;
-        if !(next >= 0.0) {
-            break; // overshoot below zero, or no positive root: fall back
-        }
-        // Quadratic convergence: after a step this small the error is ~step².
-        if (next - x).abs() <= NEWTON_STEP_TOLERANCE {
-            return next;
-        }
-        x = next;
     }
     bisect_inflow(p, lambda_c, mu2)
+}
+
+/// [`solve_inflow`] for many rotors at once: `lambda_i[k]` holds lane k's guess
+/// and receives its root. Lane by lane the arithmetic is exactly
+/// [`solve_inflow`]'s (so are the results, bit for bit); only the order
+/// differs: every lane's first iteration, then every unfinished lane's second,
+/// and so on. One iteration is a dependent chain of a square root and two
+/// divisions, so interleaving independent rotors lets the CPU overlap those
+/// latencies instead of waiting out each chain in turn.
+pub fn solve_inflow_lanes(p: &RotorParams, lambda_c: &[f64], mu: &[f64], lambda_i: &mut [f64]) {
+    assert!(
+        lambda_c.len() == lambda_i.len() && mu.len() == lambda_i.len(),
+        "solve_inflow_lanes: lane counts differ"
+    );
+    const CHUNK: usize = 64;
+    for start in (0..lambda_i.len()).step_by(CHUNK) {
+        let end = (start + CHUNK).min(lambda_i.len());
+        let (lc, mu, x) = (
+            &lambda_c[start..end],
+            &mu[start..end],
+            &mut lambda_i[start..end],
+        );
+        // Bit k set: lane k still iterating (a u64 for the 64 lanes of a chunk).
+        let mut iterating: u64 = if x.len() == 64 {
+            u64::MAX
+        } else {
+            (1 << x.len()) - 1
+        };
+        let mut fallback: u64 = 0;
+        for v in x.iter_mut() {
+            *v = newton_start(*v);
+        }
+        for _ in 0..NEWTON_ITERATIONS {
+            let mut lanes = iterating;
+            while lanes != 0 {
+                let k = lanes.trailing_zeros() as usize;
+                lanes &= lanes - 1;
+                match newton_step(p, x[k], lc[k], mu[k] * mu[k]) {
+                    NewtonStep::Converged(root) => {
+                        x[k] = root;
+                        iterating &= !(1 << k);
+                    }
+                    NewtonStep::Continue(next) => x[k] = next,
+                    NewtonStep::Fallback => {
+                        iterating &= !(1 << k);
+                        fallback |= 1 << k;
+                    }
+                }
+            }
+            if iterating == 0 {
+                break;
+            }
+        }
+        let mut lanes = iterating | fallback;
+        while lanes != 0 {
+            let k = lanes.trailing_zeros() as usize;
+            lanes &= lanes - 1;
+            x[k] = bisect_inflow(p, lc[k], mu[k] * mu[k]);
+        }
+    }
 }
 
 /// Bracketed fallback. If g(0) ≤ 0 there is no positive root: λ_i = 0.
@@ -203,6 +289,39 @@ mod tests {
             let (g, _) = residual(&p, li, lc, mu * mu);
             assert!(li >= 0.0);
             assert!(g.abs() < 1e-10, "λc {lc} μ {mu}: λi {li}, residual {g}");
+        }
+    }
+
+    #[test]
+    fn lanes_give_each_lane_the_scalar_answer_bit_for_bit() {
+        // Hover, forward flight, descent, a fast climb (no root), the vortex
+        // ring, bad guesses: every lane must be what solve_inflow gives it alone.
+        let p = params();
+        let cases = [
+            (0.0, 0.0, 0.0781),
+            (0.0, 0.1, 0.07),
+            (0.05, 0.2, 0.02),
+            (-0.03, 0.05, 0.0),
+            (-0.2, 0.0, f64::NAN),
+            (0.25, 0.0, 0.07),
+            (-0.1, 0.01, 3.0),
+            (0.1, 0.0, 1e-3),
+            (-0.02, 0.3, 0.5),
+        ];
+        // 70 lanes: more than one 64-lane chunk.
+        let lanes: Vec<_> = (0..70).map(|k| cases[k % cases.len()]).collect();
+        let lc: Vec<f64> = lanes.iter().map(|c| c.0).collect();
+        let mu: Vec<f64> = lanes.iter().map(|c| c.1).collect();
+        let mut li: Vec<f64> = lanes.iter().map(|c| c.2).collect();
+        solve_inflow_lanes(&p, &lc, &mu, &mut li);
+        for (k, &(lc, mu, guess)) in lanes.iter().enumerate() {
+            let alone = solve_inflow(&p, lc, mu, guess);
+            assert_eq!(
+                li[k].to_bits(),
+                alone.to_bits(),
+                "lane {k}: {} vs {alone}",
+                li[k]
+            );
         }
     }
 
