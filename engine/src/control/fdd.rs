@@ -242,20 +242,20 @@ pub struct Fdd {
     median_drag: f64,
     /// α̂_j, in \[0, 1\].
     alpha: Vec<f64>,
-    /// Y = N⁻¹, the information matrix of eq. 54, N_R×N_R column-major,
-    /// symmetric: the RLS runs in information form (see [`Fdd::update`]).
+    /// Y = N⁻¹, the information matrix of eq. 54, N_R×N_R column-major: the
+    /// RLS runs in information form (see [`Fdd::update`]). Y is symmetric and
+    /// only its lower triangle (row ≥ column) is kept; the upper is unused.
     y_mat: Vec<f64>,
-    /// diag N after the last step, when `n_diag_known` (the wind-up guard reads it).
-    n_diag: Vec<f64>,
-    /// False when a Gershgorin bound showed no N_jj can exceed `rls_n_max`, so
-    /// diag N was not formed.
-    n_diag_known: bool,
-    /// Scratch: Y's Cholesky factor L, then L⁻¹ (both lower, column-major),
-    /// the gradient Σ φ_i e_i, a dense row φ, sort buffer for the median.
+    /// Scratch: Y's Cholesky factor L (lower, column-major), the gradient
+    /// Σ φ_i e_i, the finite attitude rows φ (row after row), one column of
+    /// L⁻¹, the wind-up screen's sums, the rotors it flags with their exact
+    /// N_jj, the sort buffer for the median.
     scratch_l: Vec<f64>,
-    scratch_linv: Vec<f64>,
     scratch_g: Vec<f64>,
-    scratch_phi: Vec<f64>,
+    scratch_rows: Vec<f64>,
+    scratch_x: Vec<f64>,
+    scratch_screen: WindupScreen,
+    scratch_flagged: Vec<(usize, f64)>,
     scratch_sort: Vec<f64>,
 }
 
@@ -334,12 +334,12 @@ impl Fdd {
             median_drag: drag_init,
             alpha: vec![1.0; n],
             y_mat,
-            n_diag: vec![cfg.rls_n0; n],
-            n_diag_known: true,
             scratch_l: vec![0.0; n * n],
-            scratch_linv: vec![0.0; n * n],
             scratch_g: vec![0.0; n],
-            scratch_phi: vec![0.0; n],
+            scratch_rows: vec![0.0; 4 * n],
+            scratch_x: vec![0.0; n],
+            scratch_screen: WindupScreen::new(n),
+            scratch_flagged: Vec::with_capacity(n),
             scratch_sort: vec![0.0; n],
         })
     }
@@ -420,24 +420,29 @@ impl Fdd {
         self.median_drag = median(&self.x2, &mut self.scratch_sort).max(self.median_floor);
 
         // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23, in information form.
-        let lambda = self.lambda_f;
-        self.y_mat.iter_mut().for_each(|v| *v *= lambda);
         self.scratch_g.fill(0.0);
-        if let Some(rows) = &inputs.attitude_rows {
+        let mut rows = 0;
+        if let Some(att) = &inputs.attitude_rows {
             for i in 0..4 {
-                for j in 0..n {
-                    self.scratch_phi[j] = rows.regressor[(i, j)];
+                let phi = &mut self.scratch_rows[rows * n..(rows + 1) * n];
+                for (j, v) in phi.iter_mut().enumerate() {
+                    *v = att.regressor[(i, j)];
                 }
-                let y = rows.target[i];
-                if self.scratch_phi.iter().all(|v| v.is_finite()) && y.is_finite() {
-                    let e = y - dot(&self.scratch_phi, &self.alpha);
-                    with_const_n!(
-                        n,
-                        add_dense_row(&mut self.y_mat, &mut self.scratch_g, &self.scratch_phi, e)
-                    );
+                let y = att.target[i];
+                if phi.iter().all(|v| v.is_finite()) && y.is_finite() {
+                    let e = y - dot(phi, &self.alpha);
+                    for (g, &p) in self.scratch_g.iter_mut().zip(phi.iter()) {
+                        *g += p * e;
+                    }
+                    rows += 1;
                 }
             }
         }
+        let lambda = self.lambda_f;
+        with_const_n!(
+            n,
+            forget_and_add_rows(&mut self.y_mat, lambda, &self.scratch_rows[..rows * n])
+        );
         let d_bar = self.median_drag;
         for j in 0..n {
             let w = self.omega[j];
@@ -459,17 +464,25 @@ impl Fdd {
             n,
             solve_step(&self.y_mat, &mut self.scratch_g, &mut self.scratch_l)
         );
+        self.scratch_flagged.clear();
         if solved {
             for (a, &d) in self.alpha.iter_mut().zip(&self.scratch_g) {
                 *a += d;
             }
-            self.n_diag_known = false;
-            if with_const_n!(n, gershgorin_lower_bound(&self.y_mat)) * self.rls_n_max < 1.0 {
-                with_const_n!(
-                    n,
-                    covariance_diagonal(&self.scratch_l, &mut self.scratch_linv, &mut self.n_diag)
-                );
-                self.n_diag_known = true;
+            // The wind-up guard needs N_jj only where it could exceed rls_n_max;
+            // the screen's bound clears the others (every rotor of a working
+            // vehicle), and only the flagged ones are computed exactly.
+            let screen_level = WINDUP_SCREEN_MARGIN * self.rls_n_max;
+            with_const_n!(
+                n,
+                screen_windup(&mut self.scratch_screen, &self.y_mat, screen_level)
+            );
+            for j in 0..n {
+                if self.scratch_screen.flagged[j] {
+                    let njj =
+                        with_const_n!(n, covariance_entry(&self.scratch_l, j, &mut self.scratch_x));
+                    self.scratch_flagged.push((j, njj));
+                }
             }
         } else {
             // Y not positive definite (never seen; a numerical safety net):
@@ -477,9 +490,8 @@ impl Fdd {
             self.y_mat.fill(0.0);
             for k in 0..n {
                 self.y_mat[k * n + k] = 1.0 / self.rls_n0;
+                self.scratch_flagged.push((k, self.rls_n0));
             }
-            self.n_diag.fill(self.rls_n0);
-            self.n_diag_known = true;
         }
         self.guard_n();
         // The paper clamps the estimates (after the whole step, so the step itself
@@ -566,29 +578,39 @@ impl Fdd {
     /// Wind-up guard on N: a diagonal entry above `rls_n_max` is brought back to
     /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
     /// symmetric positive definite and only touches that rotor's row and column;
-    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹.
+    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹ (row and column j of the lower triangle
+    /// scaled by 1/s, so Y_jj by 1/s²). The congruence leaves every other N_kk
+    /// as it was, so the N_jj of `scratch_flagged`, all from one factor, stay
+    /// valid while the rotors are treated in turn.
     fn guard_n(&mut self) {
-        if !self.n_diag_known {
-            return;
-        }
         let n = self.rotor_count();
-        for j in 0..n {
-            let njj = self.n_diag[j];
+        for &(j, njj) in &self.scratch_flagged {
             if njj > self.rls_n_max {
                 let inv_s = (njj / self.rls_n_max).sqrt();
-                for k in 0..n {
-                    self.y_mat[j * n + k] *= inv_s; // column j
-                    self.y_mat[k * n + j] *= inv_s; // row j (Y_jj gets 1/s²)
+                for k in 0..j {
+                    self.y_mat[k * n + j] *= inv_s; // row j, left of the diagonal
                 }
-                self.n_diag[j] = self.rls_n_max;
+                for v in &mut self.y_mat[j * n + j..(j + 1) * n] {
+                    *v *= inv_s; // column j from the diagonal down
+                }
+                self.y_mat[j * n + j] *= inv_s;
             }
         }
+    }
+
+    /// Y = N⁻¹ in full (both triangles), for tests and diagnostics.
+    pub fn information_matrix(&self) -> DMatrix<f64> {
+        let n = self.rotor_count();
+        DMatrix::from_fn(n, n, |a, b| {
+            let (row, col) = if a >= b { (a, b) } else { (b, a) };
+            self.y_mat[col * n + row]
+        })
     }
 
     /// N = Y⁻¹ (for tests and diagnostics; the filter itself never forms it).
     pub fn covariance(&self) -> DMatrix<f64> {
         let n = self.rotor_count();
-        DMatrix::from_column_slice(n, n, &self.y_mat)
+        self.information_matrix()
             .try_inverse()
             .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN))
     }
@@ -610,25 +632,30 @@ fn median(x: &[f64], buf: &mut [f64]) -> f64 {
     }
 }
 
-/// Y += φ φᵀ and g += φ e for one dense row with residual e = ȳ − φᵀ α̂.
-/// Each entry gets φ_a φ_b, a product symmetric in its indices, so a
-/// symmetric Y stays exactly symmetric.
+/// Y ← λ Y + Σ_i φ_i φ_iᵀ on the lower triangle, for the attitude rows φ_i
+/// stored one after another in `rows` (a multiple of n long). Each entry is
+/// scaled, then gets the rows' products φ_ia φ_ib in row order.
 #[inline(always)]
-fn add_dense_row(n: usize, y_mat: &mut [f64], g: &mut [f64], phi: &[f64], e: f64) {
-    let (y_mat, g, phi) = (&mut y_mat[..n * n], &mut g[..n], &phi[..n]);
-    for (col, &pb) in y_mat.chunks_exact_mut(n).zip(phi.iter()) {
-        for (ya, &pa) in col.iter_mut().zip(phi.iter()) {
-            *ya += pa * pb;
+fn forget_and_add_rows(n: usize, y_mat: &mut [f64], lambda: f64, rows: &[f64]) {
+    let y_mat = &mut y_mat[..n * n];
+    for b in 0..n {
+        let col = &mut y_mat[b * n + b..(b + 1) * n];
+        for v in col.iter_mut() {
+            *v *= lambda;
         }
-    }
-    for (ga, &pa) in g.iter_mut().zip(phi.iter()) {
-        *ga += pa * e;
+        for phi in rows.chunks_exact(n) {
+            let (phi, pb) = (&phi[b..n], phi[b]);
+            for (v, &pa) in col.iter_mut().zip(phi) {
+                *v += pa * pb;
+            }
+        }
     }
 }
 
 /// Solves Y δ = g in place of `g` by Cholesky (Y = L Lᵀ into `l`). Returns
 /// false, leaving `g` as it was, when Y is not positive definite. Matrices are
-/// column-major; L is the lower triangle of `l`.
+/// column-major; only Y's lower triangle is read, and L is the lower triangle
+/// of `l`.
 #[inline(always)]
 fn solve_step(n: usize, y_mat: &[f64], g: &mut [f64], l: &mut [f64]) -> bool {
     let (y_mat, g, l) = (&y_mat[..n * n], &mut g[..n], &mut l[..n * n]);
@@ -673,39 +700,96 @@ fn solve_step(n: usize, y_mat: &[f64], g: &mut [f64], l: &mut [f64]) -> bool {
     true
 }
 
-/// A lower bound on Y's smallest eigenvalue (Gershgorin: min_i Y_ii − Σ_k≠i |Y_ik|).
-/// N_jj ≤ λ_max(N) = 1/λ_min(Y), so when this is ≥ 1/rls_n_max no N_jj can
-/// exceed rls_n_max and the guard need not form diag N.
-#[inline(always)]
-fn gershgorin_lower_bound(n: usize, y_mat: &[f64]) -> f64 {
-    let y_mat = &y_mat[..n * n];
-    // Y is symmetric, so column sums are row sums.
-    y_mat
-        .chunks_exact(n)
-        .enumerate()
-        .map(|(i, col)| 2.0 * col[i] - col.iter().map(|v| v.abs()).sum::<f64>())
-        .fold(f64::INFINITY, f64::min)
+/// The wind-up screen flags a rotor when its bound on N_jj exceeds this
+/// fraction of `rls_n_max`: the bound is rigorous in exact arithmetic, and the
+/// factor 2 leaves room for its own rounding.
+const WINDUP_SCREEN_MARGIN: f64 = 0.5;
+
+/// A cheap upper bound on the diagonal of N = Y⁻¹, to find the rotors whose
+/// N_jj might exceed a level without inverting Y. Scale Y symmetrically to a
+/// unit diagonal, Ỹ = D^{−½} Y D^{−½} with D = diag Y. Gershgorin gives
+/// λ_min(Ỹ) ≥ 1 − ρ, ρ = max_i Σ_{k≠i} |Y_ik| / √(Y_ii Y_kk), so when ρ < 1,
+/// N_jj = (Ỹ⁻¹)_jj / Y_jj ≤ 1/(Y_jj (1 − ρ)). In flight Y's diagonal is the
+/// motor rows' (≈ 6e6 at hover) and its off-diagonals the attitude rows'
+/// (≈ 1e2), so ρ ≈ 1e-3 and the bound is close to 1/Y_jj — also for a
+/// stopped rotor, whose Y_jj has decayed to ≈ 1/rls_n_max: the scaling keeps
+/// its weak row from spoiling the other rotors' bounds (an unscaled
+/// Gershgorin bound would).
+#[derive(Debug, Clone)]
+struct WindupScreen {
+    /// 1/√Y_ii, and Σ_{k≠i} |Ỹ_ik| per row.
+    inv_sqrt_diag: Vec<f64>,
+    scaled_abs_sum: Vec<f64>,
+    /// Rotors whose N_jj the screen could not bound below the level.
+    flagged: Vec<bool>,
 }
 
-/// diag N = diag(Y⁻¹) from Y's Cholesky factor in `l`: (Y⁻¹)_jj is the squared
-/// norm of column j of L⁻¹ (`linv` scratch), since Y⁻¹ = L⁻ᵀ L⁻¹.
-#[inline(always)]
-fn covariance_diagonal(n: usize, l: &[f64], linv: &mut [f64], n_diag: &mut [f64]) {
-    let (l, linv, n_diag) = (&l[..n * n], &mut linv[..n * n], &mut n_diag[..n]);
-    // L⁻¹ column by column: L x = e_j, x lower (zero above j).
-    for j in 0..n {
-        let x = &mut linv[j * n..(j + 1) * n];
-        x.fill(0.0);
-        x[j] = 1.0;
-        for i in j..n {
-            let xi = x[i] / l[i * n + i];
-            x[i] = xi;
-            for (xa, &a) in x[i + 1..].iter_mut().zip(&l[i * n + i + 1..(i + 1) * n]) {
-                *xa -= a * xi;
-            }
+impl WindupScreen {
+    fn new(n: usize) -> Self {
+        Self {
+            inv_sqrt_diag: vec![0.0; n],
+            scaled_abs_sum: vec![0.0; n],
+            flagged: vec![false; n],
         }
-        n_diag[j] = dot(&x[j..], &x[j..]);
     }
+}
+
+/// Flags in `screen` every j whose bound on N_jj is above `level` (or
+/// undefined), reading the lower triangle of `y_mat`.
+#[inline(always)]
+fn screen_windup(n: usize, screen: &mut WindupScreen, y_mat: &[f64], level: f64) {
+    let y_mat = &y_mat[..n * n];
+    let (inv_sqrt, sums, flagged) = (
+        &mut screen.inv_sqrt_diag[..n],
+        &mut screen.scaled_abs_sum[..n],
+        &mut screen.flagged[..n],
+    );
+    for (i, v) in inv_sqrt.iter_mut().enumerate() {
+        let d = y_mat[i * n + i];
+        if !(d > 0.0 && d.is_finite()) {
+            flagged.fill(true); // no bound; the exact N_jj decide
+            return;
+        }
+        *v = 1.0 / d.sqrt();
+    }
+    sums.fill(0.0);
+    // Each off-diagonal Ỹ_ab (a > b) belongs to rows a and b.
+    for b in 0..n {
+        let below = &y_mat[b * n + b + 1..(b + 1) * n];
+        let db = inv_sqrt[b];
+        let mut col = 0.0;
+        for ((v, sa), &da) in below.iter().zip(&mut sums[b + 1..]).zip(&inv_sqrt[b + 1..]) {
+            let t = v.abs() * da * db;
+            *sa += t;
+            col += t;
+        }
+        sums[b] += col;
+    }
+    let rho = sums
+        .iter()
+        .fold(0.0, |m: f64, &v| if v > m || v.is_nan() { v } else { m });
+    for (j, f) in flagged.iter_mut().enumerate() {
+        // A NaN fails the test and flags the rotor.
+        *f = !(rho < 1.0 && 1.0 / (y_mat[j * n + j] * (1.0 - rho)) <= level);
+    }
+}
+
+/// N_jj = (Y⁻¹)_jj from Y's Cholesky factor in `l`: the squared norm of
+/// column j of L⁻¹ (since Y⁻¹ = L⁻ᵀ L⁻¹), found by solving L x = e_j into
+/// `x` (x is zero above j).
+#[inline(always)]
+fn covariance_entry(n: usize, l: &[f64], j: usize, x: &mut [f64]) -> f64 {
+    let (l, x) = (&l[..n * n], &mut x[..n]);
+    x.fill(0.0);
+    x[j] = 1.0;
+    for i in j..n {
+        let xi = x[i] / l[i * n + i];
+        x[i] = xi;
+        for (xa, &a) in x[i + 1..].iter_mut().zip(&l[i * n + i + 1..(i + 1) * n]) {
+            *xa -= a * xi;
+        }
+    }
+    dot(&x[j..], &x[j..])
 }
 
 /// a · b, with four partial sums so the compiler can vectorise it.
@@ -1018,34 +1102,91 @@ mod tests {
         lambda: f64,
     ) {
         let n = alpha.len();
-        let (mut g, mut phi) = (vec![0.0; n], vec![0.0; n]);
-        let (mut l, mut linv, mut nd) = (vec![0.0; n * n], vec![0.0; n * n], vec![0.0; n]);
-        y_mat.iter_mut().for_each(|v| *v *= lambda);
-        for r in 0..phi_att.nrows() {
-            for j in 0..n {
-                phi[j] = phi_att[(r, j)];
+        let mut g = vec![0.0; n];
+        let (mut l, mut x) = (vec![0.0; n * n], vec![0.0; n]);
+        // Φ_att row after row, and the gradient of the dense rows.
+        let rows: Vec<f64> = phi_att.transpose().as_slice().to_vec();
+        for (r, phi) in rows.chunks_exact(n).enumerate() {
+            let e = y_att[r] - dot(phi, alpha);
+            for (ga, &pa) in g.iter_mut().zip(phi) {
+                *ga += pa * e;
             }
-            let e = y_att[r] - dot(&phi, alpha);
-            with_const_n!(n, add_dense_row(y_mat, &mut g, &phi, e));
         }
+        with_const_n!(n, forget_and_add_rows(y_mat, lambda, &rows));
         for j in 0..n {
             y_mat[j * n + j] += c[j] * c[j];
             g[j] += c[j] * (y_m[j] - c[j] * alpha[j]);
         }
         assert!(with_const_n!(n, solve_step(y_mat, &mut g, &mut l)));
-        with_const_n!(n, covariance_diagonal(&l, &mut linv, &mut nd));
+        let nd: Vec<f64> = (0..n)
+            .map(|j| with_const_n!(n, covariance_entry(&l, j, &mut x)))
+            .collect();
         for (a, d) in alpha.iter_mut().zip(&g) {
             *a += d;
         }
-        // diag(Y⁻¹) from L⁻¹ against nalgebra's inverse, and Gershgorin's bound
-        // against the smallest eigenvalue.
+        // Only the lower triangle is kept: mirror it for the checks.
+        for b in 0..n {
+            for a in 0..b {
+                y_mat[b * n + a] = y_mat[a * n + b];
+            }
+        }
+        // diag(Y⁻¹) from L⁻¹ against nalgebra's inverse.
         let ym = DMatrix::from_column_slice(n, n, y_mat);
         let inv = ym.clone().try_inverse().unwrap();
         for j in 0..n {
             assert!((nd[j] / inv[(j, j)] - 1.0).abs() < 1e-10, "N_jj {j}");
         }
-        let lambda_min = ym.symmetric_eigenvalues().min();
-        assert!(with_const_n!(n, gershgorin_lower_bound(y_mat)) <= lambda_min * (1.0 + 1e-12));
+    }
+
+    #[test]
+    fn the_windup_screen_clears_only_rotors_it_can_bound() {
+        // Y as in flight: a large diagonal (the motor rows, ≈ 6e6), small dense
+        // off-diagonals (attitude rows), and some rotors weakly informed (a
+        // stopped rotor's Y_jj decays to ≈ 1/rls_n_max). Claims, against
+        // nalgebra's inverse: every rotor the screen clears has N_jj below the
+        // level; a well-informed rotor is cleared; a rotor whose N_jj exceeds
+        // the level is flagged. At n = 5 (runtime size) and 18 (compile time).
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for n in [5, 18] {
+            for trial in 0..200 {
+                let weak = rng.gen_range(0..n);
+                let scale = [1e-3, 0.1, 10.0, 1e3][trial % 4];
+                let a = DMatrix::from_fn(4, n, |_, _| rng.gen_range(-3.0..3.0));
+                let mut y = a.transpose() * &a * (scale / (1.0 - 0.985));
+                for j in 0..n {
+                    y[(j, j)] += if j == weak {
+                        rng.gen_range(100.0..5000.0)
+                    } else {
+                        rng.gen_range(1e6..1e7)
+                    };
+                }
+                let level = 5e-4;
+                let mut screen = WindupScreen::new(n);
+                with_const_n!(n, screen_windup(&mut screen, y.as_slice(), level));
+                let inv = y.clone().try_inverse().unwrap();
+                for j in 0..n {
+                    let njj = inv[(j, j)];
+                    if !screen.flagged[j] {
+                        assert!(njj <= level, "n {n} trial {trial}: N_{j}{j} {njj} cleared");
+                    }
+                    if njj > level {
+                        assert!(screen.flagged[j], "n {n} trial {trial}: rotor {j}");
+                    }
+                    if j != weak && scale <= 10.0 {
+                        assert!(
+                            !screen.flagged[j],
+                            "n {n} trial {trial}: healthy {j} flagged"
+                        );
+                    }
+                }
+            }
+        }
+        // No bound at all when even the scaled Y is not diagonally dominant
+        // (ρ = 1.4 here, an SPD Y with eigenvalues 2.4, 0.3, 0.3): all flagged.
+        let y = DMatrix::from_fn(3, 3, |a, b| if a == b { 1.0 } else { 0.7 });
+        let mut screen = WindupScreen::new(3);
+        with_const_n!(3, screen_windup(&mut screen, y.as_slice(), 1e9));
+        assert_eq!(screen.flagged, vec![true, true, true]);
     }
 
     #[test]
@@ -1106,13 +1247,16 @@ mod tests {
             let want_step = &inv * nalgebra::DVector::from_column_slice(&g);
             let mut step = g.clone();
             let mut l = vec![0.0; n * n];
+            // Only the lower triangle may be read: poison the upper one.
+            let lower = DMatrix::from_fn(n, n, |a, b| if a >= b { y[(a, b)] } else { f64::NAN });
             assert!(with_const_n!(
                 n,
-                solve_step(y.as_slice(), &mut step, &mut l)
+                solve_step(lower.as_slice(), &mut step, &mut l)
             ));
-            let mut linv = vec![0.0; n * n];
-            let mut diag = vec![0.0; n];
-            with_const_n!(n, covariance_diagonal(&l, &mut linv, &mut diag));
+            let mut x = vec![0.0; n];
+            let diag: Vec<f64> = (0..n)
+                .map(|j| with_const_n!(n, covariance_entry(&l, j, &mut x)))
+                .collect();
             let step_err = (nalgebra::DVector::from_column_slice(&step) - &want_step).amax();
             assert!(
                 step_err <= 1e-10 * want_step.amax(),
@@ -1213,8 +1357,7 @@ mod tests {
         // column, so nothing informs α_2. Under λ_f = 0.985 its N_jj would grow by
         // 1/λ_f per step, from n0 = 1e-7 to ≈ 0.37 in 10 s (and overflow within a
         // flight). Claims, after 10 s with attitude rows on every other step (N
-        // dense): N_22 = rls_n_max (1e-3), Y = N⁻¹ exactly symmetric, N positive
-        // definite, the spinning rotors' N_jj unaffected (< 1e-6, their steady
+        // dense): N_22 = rls_n_max (1e-3), N positive definite, the spinning rotors' N_jj unaffected (< 1e-6, their steady
         // ≈ 1.6e-7), and α̂_2 still 1 (no information, no change).
         let p = MotorParams::default();
         let n = 3;
@@ -1246,8 +1389,6 @@ mod tests {
         );
         assert!((nm[(1, 1)] / cfg.rls_n_max - 1.0).abs() < 1e-12);
         assert!(nm[(0, 0)] < 1e-6 && nm[(2, 2)] < 1e-6);
-        let ym = DMatrix::from_column_slice(n, n, &fdd.y_mat);
-        assert!((&ym - ym.transpose()).amax() == 0.0, "Y exactly symmetric");
         assert!(nm.cholesky().is_some(), "N positive definite");
         assert_eq!(fdd.alpha_hat()[1], 1.0);
     }
