@@ -122,6 +122,10 @@ pub struct CommandFilter {
     pub x_dot: f64,
     zeta: f64,
     omega_n: f64,
+    /// The step the transition matrix below is for (NaN before the first step).
+    transition_dt: f64,
+    /// e^{A dt} of the homogeneous system in the error x − u (row-major 2×2).
+    transition: [[f64; 2]; 2],
 }
 
 impl CommandFilter {
@@ -132,6 +136,8 @@ impl CommandFilter {
             x_dot: 0.0,
             zeta,
             omega_n,
+            transition_dt: f64::NAN,
+            transition: [[1.0, 0.0], [0.0, 1.0]],
         }
     }
 
@@ -140,25 +146,63 @@ impl CommandFilter {
         self.omega_n * self.omega_n * (u - self.x) - 2.0 * self.zeta * self.omega_n * self.x_dot
     }
 
-    /// Advances over `dt` with `u` held: RK4 in ten substeps (ω_n·dt ≤ 0.01 each),
-    /// accurate to far below sensor noise.
+    /// Advances over `dt` with `u` held. With u held, the error e = x − u obeys
+    /// [ė, ẍ] = A [e, ẋ], A = [[0, 1], [−ω_n², −2ζω_n]], so one step is the
+    /// exact map e^{A dt} (computed once per step length, see
+    /// [`transition_matrix`]).
     pub fn step(&mut self, u: f64, dt: f64) {
-        let h = dt / 10.0;
-        for _ in 0..10 {
-            let f = |x: f64, v: f64| {
-                (
-                    v,
-                    self.omega_n * self.omega_n * (u - x) - 2.0 * self.zeta * self.omega_n * v,
-                )
-            };
-            let (k1x, k1v) = f(self.x, self.x_dot);
-            let (k2x, k2v) = f(self.x + 0.5 * h * k1x, self.x_dot + 0.5 * h * k1v);
-            let (k3x, k3v) = f(self.x + 0.5 * h * k2x, self.x_dot + 0.5 * h * k2v);
-            let (k4x, k4v) = f(self.x + h * k3x, self.x_dot + h * k3v);
-            self.x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
-            self.x_dot += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        if dt != self.transition_dt {
+            self.transition = transition_matrix(self.zeta, self.omega_n, dt);
+            self.transition_dt = dt;
         }
+        let [[p11, p12], [p21, p22]] = self.transition;
+        let e = self.x - u;
+        let v = self.x_dot;
+        self.x = u + (p11 * e + p12 * v);
+        self.x_dot = p21 * e + p22 * v;
     }
+}
+
+/// e^{A t} for A = [[0, 1], [−ω², −2ζω]] (row-major), for any damping ζ ≥ 0:
+/// with a = −ζω (half the trace) and δ² = a² − det A = ω²(ζ² − 1),
+/// e^{At} = e^{at} [c I + s (A − a I)], where c = cosh δt, s = sinh(δt)/δ
+/// (overdamped), c = cos ϖt, s = sin(ϖt)/ϖ with ϖ² = −δ² (underdamped),
+/// c = 1, s = t (critical): the Cayley–Hamilton form of the 2×2 exponential.
+fn transition_matrix(zeta: f64, omega: f64, t: f64) -> [[f64; 2]; 2] {
+    let a = -zeta * omega;
+    let delta2 = omega * omega * (zeta * zeta - 1.0);
+    let (c, s) = if delta2 < 0.0 {
+        let w = (-delta2).sqrt();
+        (
+            (w * t).cos(),
+            if w * t > 1e-4 {
+                (w * t).sin() / w
+            } else {
+                t * (1.0 - (w * t).powi(2) / 6.0)
+            },
+        )
+    } else if delta2 > 0.0 {
+        let d = delta2.sqrt();
+        (
+            (d * t).cosh(),
+            if d * t > 1e-4 {
+                (d * t).sinh() / d
+            } else {
+                t * (1.0 + (d * t).powi(2) / 6.0)
+            },
+        )
+    } else {
+        (1.0, t)
+    };
+    let ea = (a * t).exp();
+    // A − a I = [[−a, 1], [−ω², −2ζω − a]].
+    [
+        [ea * (c - s * a), ea * s],
+        [
+            -ea * s * omega * omega,
+            ea * (c + s * (-2.0 * zeta * omega - a)),
+        ],
+    ]
 }
 
 /// The outer loop of one flight.
@@ -280,6 +324,38 @@ mod tests {
         let expected = (-0.6 * std::f64::consts::PI / (1.0f64 - 0.36).sqrt()).exp();
         assert!((peak - 1.0 - expected).abs() < 1e-4, "{peak}");
         assert!((f.x - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn command_filter_step_response_is_the_textbook_one() {
+        // Unit step from rest, 50 steps of 10 ms, against the closed forms of the
+        // step response (Ogata §5-3): underdamped ζ = 0.6, ω_n = 8:
+        // x = 1 − e^{−ζωt}(cos ω_d t + ζ/√(1−ζ²) sin ω_d t), ω_d = ω√(1−ζ²);
+        // critical ζ = 1: x = 1 − e^{−ωt}(1 + ωt); overdamped ζ = 2, ω = 3 with
+        // poles p1,2 = −ω(ζ ∓ √(ζ²−1)): x = 1 + (p2 e^{p1 t} − p1 e^{p2 t})/(p1 − p2).
+        let t = 0.5;
+        let under = |z: f64, w: f64| {
+            let wd = w * (1.0 - z * z).sqrt();
+            1.0 - (-z * w * t).exp() * ((wd * t).cos() + z / (1.0 - z * z).sqrt() * (wd * t).sin())
+        };
+        let critical = |w: f64| 1.0 - (-w * t).exp() * (1.0 + w * t);
+        let over = |z: f64, w: f64| {
+            let r = (z * z - 1.0).sqrt();
+            let (p1, p2) = (-w * (z - r), -w * (z + r));
+            1.0 + (p2 * (p1 * t).exp() - p1 * (p2 * t).exp()) / (p1 - p2)
+        };
+        for (zeta, omega, want) in [
+            (0.6, 8.0, under(0.6, 8.0)),
+            (1.0, 8.0, critical(8.0)),
+            (2.0, 3.0, over(2.0, 3.0)),
+            (0.0, 8.0, 1.0 - (8.0 * t).cos()),
+        ] {
+            let mut f = CommandFilter::new(0.0, zeta, omega);
+            for _ in 0..50 {
+                f.step(1.0, 0.01);
+            }
+            assert!((f.x - want).abs() < 1e-12, "ζ {zeta}: {} vs {want}", f.x);
+        }
     }
 
     #[test]
