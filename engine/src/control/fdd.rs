@@ -11,8 +11,8 @@
 //! **Stage 2** (eqs. 51–54): recursive least squares with forgetting λ_f on
 //! ȳ = Φ α, Φ = Mᵀ = [B G diag(u_c); −k2 d̄ diag(ω²)] (a (4+N)×N matrix). The
 //! four attitude/altitude rows are optional (the caller supplies them); the N
-//! motor rows come from Stage 1. The batch update (53)–(54) is carried out as
-//! an exactly equivalent sequence of rank-1 updates (see [`Fdd::update`]).
+//! motor rows come from Stage 1. The batch update (53)–(54) is carried out in
+//! its exactly equivalent information form (see [`Fdd::update`]).
 //!
 //! Everything is preallocated in [`Fdd::new`]; [`Fdd::update`] does not
 //! allocate.
@@ -242,19 +242,21 @@ pub struct Fdd {
     median_drag: f64,
     /// α̂_j, in \[0, 1\].
     alpha: Vec<f64>,
-    /// Y = N⁻¹, the information matrix of eq. 54, N_R×N_R column-major: the
-    /// RLS runs in information form (see [`Fdd::update`]). Y is symmetric and
-    /// only its lower triangle (row ≥ column) is kept; the upper is unused.
+    /// Y = N⁻¹, the information matrix of eq. 54, N_R×N_R column-major,
+    /// exactly symmetric: the RLS runs in information form (see [`Fdd::update`]).
     y_mat: Vec<f64>,
     /// Scratch: Y's Cholesky factor L (lower, column-major), the gradient
-    /// Σ φ_i e_i, the finite attitude rows φ (row after row), one column of
-    /// L⁻¹, the wind-up screen's sums, the rotors it flags with their exact
-    /// N_jj, the sort buffer for the median.
+    /// Σ φ_i e_i, the finite attitude rows φ (row after row), a right-hand
+    /// side, a solution and a product vector, Y's diagonal dominance, the
+    /// rotors the wind-up screen flags with their exact N_jj, the sort buffer
+    /// for the median.
     scratch_l: Vec<f64>,
     scratch_g: Vec<f64>,
     scratch_rows: Vec<f64>,
+    scratch_rhs: Vec<f64>,
     scratch_x: Vec<f64>,
-    scratch_screen: WindupScreen,
+    scratch_work: Vec<f64>,
+    scratch_dominance: Dominance,
     scratch_flagged: Vec<(usize, f64)>,
     scratch_sort: Vec<f64>,
 }
@@ -337,8 +339,10 @@ impl Fdd {
             scratch_l: vec![0.0; n * n],
             scratch_g: vec![0.0; n],
             scratch_rows: vec![0.0; 4 * n],
+            scratch_rhs: vec![0.0; n],
             scratch_x: vec![0.0; n],
-            scratch_screen: WindupScreen::new(n),
+            scratch_work: vec![0.0; n],
+            scratch_dominance: Dominance::new(n),
             scratch_flagged: Vec::with_capacity(n),
             scratch_sort: vec![0.0; n],
         })
@@ -384,11 +388,13 @@ impl Fdd {
     /// gives N(k)⁻¹ α̂(k) = λ N(k−1)⁻¹ α̂(k−1) + Σ_i φ_i ȳ_i, i.e.
     /// α̂(k) = α̂(k−1) + N(k) Σ_i φ_i (ȳ_i − φ_iᵀ α̂(k−1)). So the filter keeps
     /// Y = N⁻¹: Y ← λ Y, Y += φ φᵀ per attitude row, Y_jj += c² per motor row
-    /// (c e_jᵀ with c = −k2 d̄ ω̂_j², so one entry), then one Cholesky
-    /// solve for the step of α̂. That is the batch (53)–(54) exactly, at
-    /// ≈ n³/3 + 5 n² flops instead of the 22 n² of a rank-1 update per row
-    /// (the FDD was 40 % of a flight's instructions). α̂ is clamped to
-    /// \[0, 1\] after the step.
+    /// (c e_jᵀ with c = −k2 d̄ ω̂_j², so one entry), then one solve for the
+    /// step of α̂: Jacobi sweeps when Y is strongly diagonally dominant (in
+    /// flight it is, ρ ≈ 1e-4: 3–4 sweeps to the rounding level, see
+    /// [`Dominance`]), Cholesky otherwise. That is the batch (53)–(54) to
+    /// rounding, instead of the 22 n² of a rank-1 update per row (the FDD was
+    /// 40 % of a flight's instructions). α̂ is clamped to \[0, 1\] after the
+    /// step.
     ///
     /// # Panics
     /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
@@ -460,10 +466,34 @@ impl Fdd {
                 self.scratch_g[j] += c * (y - c * self.alpha[j]);
             }
         }
-        let solved = with_const_n!(
+        // Y's diagonal dominance picks the solver and screens the wind-up guard.
+        let screen_level = WINDUP_SCREEN_MARGIN * self.rls_n_max;
+        with_const_n!(
             n,
-            solve_step(&self.y_mat, &mut self.scratch_g, &mut self.scratch_l)
+            measure_dominance(&mut self.scratch_dominance, &self.y_mat, screen_level)
         );
+        let jacobi = jacobi_iterations(self.scratch_dominance.rho);
+        let solved = match jacobi {
+            Some(sweeps) => {
+                self.scratch_rhs.copy_from_slice(&self.scratch_g);
+                with_const_n!(
+                    n,
+                    jacobi_solve(
+                        &self.y_mat,
+                        &self.scratch_dominance.inv_diag,
+                        &self.scratch_rhs,
+                        &mut self.scratch_g,
+                        &mut self.scratch_work,
+                        sweeps
+                    )
+                );
+                true
+            }
+            None => with_const_n!(
+                n,
+                solve_step(&self.y_mat, &mut self.scratch_g, &mut self.scratch_l)
+            ),
+        };
         self.scratch_flagged.clear();
         if solved {
             for (a, &d) in self.alpha.iter_mut().zip(&self.scratch_g) {
@@ -472,17 +502,32 @@ impl Fdd {
             // The wind-up guard needs N_jj only where it could exceed rls_n_max;
             // the screen's bound clears the others (every rotor of a working
             // vehicle), and only the flagged ones are computed exactly.
-            let screen_level = WINDUP_SCREEN_MARGIN * self.rls_n_max;
-            with_const_n!(
-                n,
-                screen_windup(&mut self.scratch_screen, &self.y_mat, screen_level)
-            );
             for j in 0..n {
-                if self.scratch_screen.flagged[j] {
-                    let njj =
-                        with_const_n!(n, covariance_entry(&self.scratch_l, j, &mut self.scratch_x));
-                    self.scratch_flagged.push((j, njj));
+                if !self.scratch_dominance.flagged[j] {
+                    continue;
                 }
+                let njj = match jacobi {
+                    Some(sweeps) => {
+                        self.scratch_rhs.fill(0.0);
+                        self.scratch_rhs[j] = 1.0;
+                        with_const_n!(
+                            n,
+                            jacobi_solve(
+                                &self.y_mat,
+                                &self.scratch_dominance.inv_diag,
+                                &self.scratch_rhs,
+                                &mut self.scratch_x,
+                                &mut self.scratch_work,
+                                sweeps
+                            )
+                        );
+                        self.scratch_x[j]
+                    }
+                    None => {
+                        with_const_n!(n, covariance_entry(&self.scratch_l, j, &mut self.scratch_x))
+                    }
+                };
+                self.scratch_flagged.push((j, njj));
             }
         } else {
             // Y not positive definite (never seen; a numerical safety net):
@@ -578,33 +623,26 @@ impl Fdd {
     /// Wind-up guard on N: a diagonal entry above `rls_n_max` is brought back to
     /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
     /// symmetric positive definite and only touches that rotor's row and column;
-    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹ (row and column j of the lower triangle
-    /// scaled by 1/s, so Y_jj by 1/s²). The congruence leaves every other N_kk
-    /// as it was, so the N_jj of `scratch_flagged`, all from one factor, stay
-    /// valid while the rotors are treated in turn.
+    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹. The congruence leaves every other N_kk
+    /// as it was, so the N_jj of `scratch_flagged`, all from one Y, stay valid
+    /// while the rotors are treated in turn.
     fn guard_n(&mut self) {
         let n = self.rotor_count();
         for &(j, njj) in &self.scratch_flagged {
             if njj > self.rls_n_max {
                 let inv_s = (njj / self.rls_n_max).sqrt();
-                for k in 0..j {
-                    self.y_mat[k * n + j] *= inv_s; // row j, left of the diagonal
+                for k in 0..n {
+                    self.y_mat[j * n + k] *= inv_s; // column j
+                    self.y_mat[k * n + j] *= inv_s; // row j (Y_jj gets 1/s²)
                 }
-                for v in &mut self.y_mat[j * n + j..(j + 1) * n] {
-                    *v *= inv_s; // column j from the diagonal down
-                }
-                self.y_mat[j * n + j] *= inv_s;
             }
         }
     }
 
-    /// Y = N⁻¹ in full (both triangles), for tests and diagnostics.
+    /// Y = N⁻¹, for tests and diagnostics.
     pub fn information_matrix(&self) -> DMatrix<f64> {
         let n = self.rotor_count();
-        DMatrix::from_fn(n, n, |a, b| {
-            let (row, col) = if a >= b { (a, b) } else { (b, a) };
-            self.y_mat[col * n + row]
-        })
+        DMatrix::from_column_slice(n, n, &self.y_mat)
     }
 
     /// N = Y⁻¹ (for tests and diagnostics; the filter itself never forms it).
@@ -632,19 +670,37 @@ fn median(x: &[f64], buf: &mut [f64]) -> f64 {
     }
 }
 
-/// Y ← λ Y + Σ_i φ_i φ_iᵀ on the lower triangle, for the attitude rows φ_i
-/// stored one after another in `rows` (a multiple of n long). Each entry is
-/// scaled, then gets the rows' products φ_ia φ_ib in row order.
+/// Y ← λ Y + Σ_i φ_i φ_iᵀ, for the attitude rows φ_i stored one after
+/// another in `rows` (a multiple of n long). Each entry is scaled, then gets
+/// the rows' products φ_ia φ_ib in row order; a product is symmetric in its
+/// indices, so a symmetric Y stays exactly symmetric.
 #[inline(always)]
 fn forget_and_add_rows(n: usize, y_mat: &mut [f64], lambda: f64, rows: &[f64]) {
-    let y_mat = &mut y_mat[..n * n];
-    for b in 0..n {
-        let col = &mut y_mat[b * n + b..(b + 1) * n];
+    if rows.len() == 4 * n {
+        // The usual case, all four rows finite: one pass over Y, the same
+        // operations per entry in the same order as the general loop below.
+        let (r0, rest) = rows.split_at(n);
+        let (r1, rest) = rest.split_at(n);
+        let (r2, r3) = rest.split_at(n);
+        for (b, col) in y_mat[..n * n].chunks_exact_mut(n).enumerate() {
+            let (p0, p1, p2, p3) = (r0[b], r1[b], r2[b], r3[b]);
+            for (a, v) in col.iter_mut().enumerate() {
+                let mut t = *v * lambda;
+                t += r0[a] * p0;
+                t += r1[a] * p1;
+                t += r2[a] * p2;
+                t += r3[a] * p3;
+                *v = t;
+            }
+        }
+        return;
+    }
+    for (b, col) in y_mat[..n * n].chunks_exact_mut(n).enumerate() {
         for v in col.iter_mut() {
             *v *= lambda;
         }
         for phi in rows.chunks_exact(n) {
-            let (phi, pb) = (&phi[b..n], phi[b]);
+            let (phi, pb) = (&phi[..n], phi[b]);
             for (v, &pa) in col.iter_mut().zip(phi) {
                 *v += pa * pb;
             }
@@ -705,72 +761,143 @@ fn solve_step(n: usize, y_mat: &[f64], g: &mut [f64], l: &mut [f64]) -> bool {
 /// factor 2 leaves room for its own rounding.
 const WINDUP_SCREEN_MARGIN: f64 = 0.5;
 
-/// A cheap upper bound on the diagonal of N = Y⁻¹, to find the rotors whose
-/// N_jj might exceed a level without inverting Y. Scale Y symmetrically to a
-/// unit diagonal, Ỹ = D^{−½} Y D^{−½} with D = diag Y. Gershgorin gives
-/// λ_min(Ỹ) ≥ 1 − ρ, ρ = max_i Σ_{k≠i} |Y_ik| / √(Y_ii Y_kk), so when ρ < 1,
-/// N_jj = (Ỹ⁻¹)_jj / Y_jj ≤ 1/(Y_jj (1 − ρ)). In flight Y's diagonal is the
-/// motor rows' (≈ 6e6 at hover) and its off-diagonals the attitude rows'
-/// (≈ 1e2), so ρ ≈ 1e-3 and the bound is close to 1/Y_jj — also for a
-/// stopped rotor, whose Y_jj has decayed to ≈ 1/rls_n_max: the scaling keeps
-/// its weak row from spoiling the other rotors' bounds (an unscaled
-/// Gershgorin bound would).
+/// Y is solved by Jacobi iteration when its scaled off-diagonal row sums ρ are
+/// at most this (then at most 7 sweeps reach the rounding level), by
+/// Cholesky otherwise.
+const JACOBI_RHO_MAX: f64 = 0.01;
+
+/// How diagonally dominant Y is. Scale Y symmetrically to a unit diagonal,
+/// Ỹ = D^{−½} Y D^{−½} with D = diag Y, and let ρ = max_i Σ_{k≠i} |Ỹ_ik|
+/// (Gershgorin: every eigenvalue of Ỹ lies in [1 − ρ, 1 + ρ]). In flight Y's
+/// diagonal is the motor rows' (≈ 6e6 at hover) and its off-diagonals the
+/// attitude rows' (≈ 1e2), so ρ ≈ 1e-4 … 1e-3, also with a stopped rotor,
+/// whose Y_jj has decayed to ≈ 1/rls_n_max: the scaling keeps its weak row
+/// from spoiling the others (an unscaled Gershgorin bound would).
+///
+/// Two uses. **Wind-up screen**: when ρ < 1, N_jj = (Ỹ⁻¹)_jj / Y_jj ≤
+/// 1/(Y_jj (1 − ρ)), so a rotor whose bound is below the guard's level
+/// needs no exact N_jj. **Solver**: Jacobi's iteration x ← x + D⁻¹(g − Y x)
+/// is, in the scaled variables, a contraction by ‖Ỹ − I‖_∞ = ρ, so from
+/// x₀ = D⁻¹ g it is within ρ^{k+1} of the solution after k sweeps (relative,
+/// in the scaled ∞-norm); a sweep is one dense product Y x, which vectorises,
+/// where Cholesky's substitutions are chains of dependent divisions.
 #[derive(Debug, Clone)]
-struct WindupScreen {
-    /// 1/√Y_ii, and Σ_{k≠i} |Ỹ_ik| per row.
+struct Dominance {
+    /// 1/√Y_ii and 1/Y_ii.
     inv_sqrt_diag: Vec<f64>,
+    inv_diag: Vec<f64>,
+    /// Σ_{k≠i} |Ỹ_ik| per row, and ρ, their maximum (∞ when Y's diagonal is
+    /// not positive and finite).
     scaled_abs_sum: Vec<f64>,
+    rho: f64,
     /// Rotors whose N_jj the screen could not bound below the level.
     flagged: Vec<bool>,
 }
 
-impl WindupScreen {
+impl Dominance {
     fn new(n: usize) -> Self {
         Self {
             inv_sqrt_diag: vec![0.0; n],
+            inv_diag: vec![0.0; n],
             scaled_abs_sum: vec![0.0; n],
+            rho: f64::INFINITY,
             flagged: vec![false; n],
         }
     }
 }
 
-/// Flags in `screen` every j whose bound on N_jj is above `level` (or
-/// undefined), reading the lower triangle of `y_mat`.
+/// Fills `dom` for the symmetric `y_mat`, flagging every j whose bound on
+/// N_jj is above `level` (or undefined).
 #[inline(always)]
-fn screen_windup(n: usize, screen: &mut WindupScreen, y_mat: &[f64], level: f64) {
+fn measure_dominance(n: usize, dom: &mut Dominance, y_mat: &[f64], level: f64) {
     let y_mat = &y_mat[..n * n];
-    let (inv_sqrt, sums, flagged) = (
-        &mut screen.inv_sqrt_diag[..n],
-        &mut screen.scaled_abs_sum[..n],
-        &mut screen.flagged[..n],
+    let (inv_sqrt, inv_diag, sums, flagged) = (
+        &mut dom.inv_sqrt_diag[..n],
+        &mut dom.inv_diag[..n],
+        &mut dom.scaled_abs_sum[..n],
+        &mut dom.flagged[..n],
     );
-    for (i, v) in inv_sqrt.iter_mut().enumerate() {
+    for i in 0..n {
         let d = y_mat[i * n + i];
         if !(d > 0.0 && d.is_finite()) {
+            dom.rho = f64::INFINITY;
             flagged.fill(true); // no bound; the exact N_jj decide
             return;
         }
-        *v = 1.0 / d.sqrt();
+        inv_sqrt[i] = 1.0 / d.sqrt();
+        inv_diag[i] = 1.0 / d;
     }
-    sums.fill(0.0);
-    // Each off-diagonal Ỹ_ab (a > b) belongs to rows a and b.
-    for b in 0..n {
-        let below = &y_mat[b * n + b + 1..(b + 1) * n];
-        let db = inv_sqrt[b];
-        let mut col = 0.0;
-        for ((v, sa), &da) in below.iter().zip(&mut sums[b + 1..]).zip(&inv_sqrt[b + 1..]) {
-            let t = v.abs() * da * db;
-            *sa += t;
-            col += t;
+    // Column b's scaled sum is row b's (Y is symmetric); the diagonal term is
+    // left out by zeroing it after the column's pass.
+    for (b, col) in y_mat.chunks_exact(n).enumerate() {
+        let mut sum = 0.0;
+        for (v, &da) in col.iter().zip(inv_sqrt.iter()) {
+            sum += v.abs() * da;
         }
-        sums[b] += col;
+        sum -= col[b] * inv_sqrt[b];
+        sums[b] = (sum * inv_sqrt[b]).max(0.0);
     }
-    let rho = sums
-        .iter()
-        .fold(0.0, |m: f64, &v| if v > m || v.is_nan() { v } else { m });
+    let mut rho: f64 = 0.0;
+    for &v in sums.iter() {
+        rho = if v > rho || v.is_nan() { v } else { rho };
+    }
+    // Taking the diagonal term back out leaves an absolute rounding error of
+    // about n ε (1 + ρ) in each scaled sum: round ρ up by more than that.
+    let rho = rho * (1.0 + 1e-10) + 4.0 * n as f64 * f64::EPSILON;
+    dom.rho = rho;
     for (j, f) in flagged.iter_mut().enumerate() {
         // A NaN fails the test and flags the rotor.
-        *f = !(rho < 1.0 && 1.0 / (y_mat[j * n + j] * (1.0 - rho)) <= level);
+        *f = !(rho < 1.0 && inv_diag[j] / (1.0 - rho) <= level);
+    }
+}
+
+/// Jacobi sweeps that bring the scaled error ρ^{k+1} below half an ulp
+/// (2⁻⁵³), or `None` when ρ is too large for Jacobi to be the faster solver.
+fn jacobi_iterations(rho: f64) -> Option<usize> {
+    if !(rho <= JACOBI_RHO_MAX) {
+        return None;
+    }
+    if rho <= 0.0 {
+        return Some(1); // Y diagonal: the start D⁻¹ g is the solution
+    }
+    let needed = (f64::EPSILON / 2.0).ln() / rho.ln(); // k + 1 ≥ ln ε / ln ρ
+    Some((needed.ceil() as usize).saturating_sub(1).max(1))
+}
+
+/// Solves Y x = `rhs` by `sweeps` Jacobi sweeps x ← x + D⁻¹(rhs − Y x) from
+/// x = D⁻¹ rhs, with `inv_diag` = D⁻¹ and `work` as scratch (see [`Dominance`]
+/// for when this converges and how fast).
+#[inline(always)]
+fn jacobi_solve(
+    n: usize,
+    y_mat: &[f64],
+    inv_diag: &[f64],
+    rhs: &[f64],
+    x: &mut [f64],
+    work: &mut [f64],
+    sweeps: usize,
+) {
+    let (y_mat, inv_diag, rhs, x, work) = (
+        &y_mat[..n * n],
+        &inv_diag[..n],
+        &rhs[..n],
+        &mut x[..n],
+        &mut work[..n],
+    );
+    for ((xa, &r), &di) in x.iter_mut().zip(rhs).zip(inv_diag) {
+        *xa = r * di;
+    }
+    for _ in 0..sweeps {
+        // work = Y x, column by column (contiguous, so it vectorises).
+        work.fill(0.0);
+        for (col, &xb) in y_mat.chunks_exact(n).zip(x.iter()) {
+            for (w, &v) in work.iter_mut().zip(col) {
+                *w += v * xb;
+            }
+        }
+        for ((xa, (&r, &w)), &di) in x.iter_mut().zip(rhs.iter().zip(work.iter())).zip(inv_diag) {
+            *xa += (r - w) * di;
+        }
     }
 }
 
@@ -1161,8 +1288,8 @@ mod tests {
                     };
                 }
                 let level = 5e-4;
-                let mut screen = WindupScreen::new(n);
-                with_const_n!(n, screen_windup(&mut screen, y.as_slice(), level));
+                let mut screen = Dominance::new(n);
+                with_const_n!(n, measure_dominance(&mut screen, y.as_slice(), level));
                 let inv = y.clone().try_inverse().unwrap();
                 for j in 0..n {
                     let njj = inv[(j, j)];
@@ -1184,9 +1311,55 @@ mod tests {
         // No bound at all when even the scaled Y is not diagonally dominant
         // (ρ = 1.4 here, an SPD Y with eigenvalues 2.4, 0.3, 0.3): all flagged.
         let y = DMatrix::from_fn(3, 3, |a, b| if a == b { 1.0 } else { 0.7 });
-        let mut screen = WindupScreen::new(3);
-        with_const_n!(3, screen_windup(&mut screen, y.as_slice(), 1e9));
+        let mut screen = Dominance::new(3);
+        with_const_n!(3, measure_dominance(&mut screen, y.as_slice(), 1e9));
         assert_eq!(screen.flagged, vec![true, true, true]);
+        assert!(screen.rho > 1.39 && jacobi_iterations(screen.rho).is_none());
+    }
+
+    #[test]
+    fn jacobi_sweeps_solve_dominant_systems_to_rounding() {
+        // Sweep counts: ρ^{k+1} ≤ 2⁻⁵³ ⇔ k + 1 ≥ 36.7/(−ln ρ).
+        assert_eq!(jacobi_iterations(0.01), Some(7)); // 36.7/4.61 = 7.97
+        assert_eq!(jacobi_iterations(2.5e-4), Some(4)); // 36.7/8.29 = 4.43
+        assert_eq!(jacobi_iterations(0.0), Some(1));
+        assert_eq!(jacobi_iterations(0.011), None);
+        assert_eq!(jacobi_iterations(f64::NAN), None);
+        // Y as in flight (see the screen test) at ρ from ≈ 1e-6 to the limit;
+        // the solution against nalgebra's LU inverse, relative to its size.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut tried = 0;
+        for n in [5, 18] {
+            for trial in 0..300 {
+                let scale = 10f64.powf(rng.gen_range(-4.0..1.5));
+                let a = DMatrix::from_fn(4, n, |_, _| rng.gen_range(-3.0..3.0));
+                let mut y = a.transpose() * &a * (scale / (1.0 - 0.985));
+                for j in 0..n {
+                    y[(j, j)] += rng.gen_range(1e6..1e7);
+                }
+                let mut dom = Dominance::new(n);
+                with_const_n!(n, measure_dominance(&mut dom, y.as_slice(), 1.0));
+                let Some(sweeps) = jacobi_iterations(dom.rho) else {
+                    continue;
+                };
+                tried += 1;
+                let g: Vec<f64> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let (mut x, mut work) = (vec![0.0; n], vec![0.0; n]);
+                with_const_n!(
+                    n,
+                    jacobi_solve(y.as_slice(), &dom.inv_diag, &g, &mut x, &mut work, sweeps)
+                );
+                let want =
+                    y.clone().try_inverse().unwrap() * nalgebra::DVector::from_column_slice(&g);
+                let err = (nalgebra::DVector::from_column_slice(&x) - &want).amax() / want.amax();
+                assert!(
+                    err < 1e-14,
+                    "n {n} trial {trial}: ρ {:.1e}, {sweeps} sweeps, error {err:.1e}",
+                    dom.rho
+                );
+            }
+        }
+        assert!(tried > 300, "only {tried} systems dominant enough");
     }
 
     #[test]
@@ -1287,68 +1460,83 @@ mod tests {
     fn update_runs_the_batch_rls() {
         // Through the public path, N = 3 with attitude rows: one step from α̂ = 1,
         // N(0) = n0 I must equal clamp(batch (53)–(54)) on the rows rebuilt from the
-        // aEKF outputs (ω̂⁺, x̂2, d̄) to 1e-10.
+        // aEKF outputs (ω̂⁺, x̂2, d̄) to 1e-10. At hover speeds the motor rows make
+        // Y strongly diagonally dominant (the Jacobi solver runs); at a few rad/s
+        // they are tiny, the attitude rows' couplings win and Cholesky runs. The
+        // wind-up guard's ceiling is raised above n0 so it stays out of the step.
         let n = 3;
         let p = MotorParams::default();
         let cfg = FddConfig {
             rls_n0: 0.3,
+            rls_n_max: 10.0,
             ..FddConfig::default()
         };
-        let w0 = [200.0, 203.0, 206.0];
-        let mut fdd = Fdd::new(&cfg, &p, n, D_S, &w0).unwrap();
-        let phi_att = DMatrix::from_row_slice(
-            4,
-            n,
-            &[
-                0.3, -0.2, 0.5, 0.1, 0.4, -0.3, 0.02, -0.02, 0.02, -0.5, -0.5, -0.5,
-            ],
-        );
-        let target = Vector4::new(0.1, 0.1, 0.0, -1.2);
-        fdd.update(&FddInputs {
-            dt_s: DT,
-            rotor_speed_rad_s: &[201.0, 202.0, 207.0],
-            current_a: &[62.0, 50.0, 70.0],
-            attitude_rows: Some(AttitudeRows {
-                regressor: &phi_att,
-                target,
-            }),
-        });
-        let k2 = 1.0 / p.rotor_inertia_kg_m2;
-        let (w, x2, db) = (
-            fdd.speed_estimates(),
-            fdd.drag_estimates(),
-            fdd.median_drag(),
-        );
-        let mut phi = DMatrix::zeros(4 + n, n);
-        phi.rows_mut(0, 4).copy_from(&phi_att);
-        let mut y = nalgebra::DVector::zeros(4 + n);
-        y.rows_mut(0, 4).copy_from(&target);
-        for j in 0..n {
-            phi[(4 + j, j)] = -k2 * db * w[j] * w[j];
-            y[4 + j] = -k2 * x2[j] * w[j] * w[j];
+        for (w0, w_meas, jacobi) in [
+            ([200.0, 203.0, 206.0], [201.0, 202.0, 207.0], true),
+            ([2.0, 3.0, 4.0], [2.1, 2.9, 4.2], false),
+        ] {
+            let mut fdd = Fdd::new(&cfg, &p, n, D_S, &w0).unwrap();
+            let phi_att = DMatrix::from_row_slice(
+                4,
+                n,
+                &[
+                    0.3, -0.2, 0.5, 0.1, 0.4, -0.3, 0.02, -0.02, 0.02, -0.5, -0.5, -0.5,
+                ],
+            );
+            let target = Vector4::new(0.1, 0.1, 0.0, -1.2);
+            let current: Vec<f64> = w_meas.iter().map(|w| 0.3 * w).collect();
+            fdd.update(&FddInputs {
+                dt_s: DT,
+                rotor_speed_rad_s: &w_meas,
+                current_a: &current,
+                attitude_rows: Some(AttitudeRows {
+                    regressor: &phi_att,
+                    target,
+                }),
+            });
+            assert_eq!(
+                jacobi_iterations(fdd.scratch_dominance.rho).is_some(),
+                jacobi,
+                "ρ {}",
+                fdd.scratch_dominance.rho
+            );
+            let k2 = 1.0 / p.rotor_inertia_kg_m2;
+            let (w, x2, db) = (
+                fdd.speed_estimates(),
+                fdd.drag_estimates(),
+                fdd.median_drag(),
+            );
+            let mut phi = DMatrix::zeros(4 + n, n);
+            phi.rows_mut(0, 4).copy_from(&phi_att);
+            let mut y = nalgebra::DVector::zeros(4 + n);
+            y.rows_mut(0, 4).copy_from(&target);
+            for j in 0..n {
+                phi[(4 + j, j)] = -k2 * db * w[j] * w[j];
+                y[4 + j] = -k2 * x2[j] * w[j] * w[j];
+            }
+            let n0 = DMatrix::identity(n, n) * cfg.rls_n0;
+            let (n_b, al_b) = batch_rls(
+                &n0,
+                &nalgebra::DVector::from_element(n, 1.0),
+                &phi,
+                &y,
+                cfg.lambda_f,
+            );
+            let dn = (fdd.covariance() - &n_b).amax() / n_b.amax();
+            let da = fdd
+                .alpha_hat()
+                .iter()
+                .zip(al_b.iter())
+                .map(|(a, b)| (a - b.clamp(0.0, 1.0)).abs())
+                .fold(0.0, f64::max);
+            eprintln!(
+                "update vs batch (Jacobi {jacobi}): dN {dn:.2e}, dα {da:.2e}; α̂ {:?}",
+                fdd.alpha_hat()
+            );
+            assert!(dn < 1e-10 && da < 1e-10, "{dn} {da}");
+            // the three rotors' drags differ, so the α̂ are not all 1: a real comparison
+            assert!(fdd.alpha_hat().iter().any(|&a| a < 0.999));
         }
-        let n0 = DMatrix::identity(n, n) * cfg.rls_n0;
-        let (n_b, al_b) = batch_rls(
-            &n0,
-            &nalgebra::DVector::from_element(n, 1.0),
-            &phi,
-            &y,
-            cfg.lambda_f,
-        );
-        let dn = (fdd.covariance() - &n_b).amax() / n_b.amax();
-        let da = fdd
-            .alpha_hat()
-            .iter()
-            .zip(al_b.iter())
-            .map(|(a, b)| (a - b.clamp(0.0, 1.0)).abs())
-            .fold(0.0, f64::max);
-        eprintln!(
-            "update vs batch: dN {dn:.2e}, dα {da:.2e}; α̂ {:?}",
-            fdd.alpha_hat()
-        );
-        assert!(dn < 1e-10 && da < 1e-10, "{dn} {da}");
-        // the three rotors' drags differ, so the α̂ are not all 1: a real comparison
-        assert!(fdd.alpha_hat().iter().any(|&a| a < 0.999));
     }
 
     #[test]
@@ -1357,7 +1545,8 @@ mod tests {
         // column, so nothing informs α_2. Under λ_f = 0.985 its N_jj would grow by
         // 1/λ_f per step, from n0 = 1e-7 to ≈ 0.37 in 10 s (and overflow within a
         // flight). Claims, after 10 s with attitude rows on every other step (N
-        // dense): N_22 = rls_n_max (1e-3), N positive definite, the spinning rotors' N_jj unaffected (< 1e-6, their steady
+        // dense): N_22 = rls_n_max (1e-3), Y = N⁻¹ exactly symmetric, N positive
+        // definite, the spinning rotors' N_jj unaffected (< 1e-6, their steady
         // ≈ 1.6e-7), and α̂_2 still 1 (no information, no change).
         let p = MotorParams::default();
         let n = 3;
@@ -1389,6 +1578,8 @@ mod tests {
         );
         assert!((nm[(1, 1)] / cfg.rls_n_max - 1.0).abs() < 1e-12);
         assert!(nm[(0, 0)] < 1e-6 && nm[(2, 2)] < 1e-6);
+        let ym = fdd.information_matrix();
+        assert!((&ym - ym.transpose()).amax() == 0.0, "Y exactly symmetric");
         assert!(nm.cholesky().is_some(), "N positive definite");
         assert_eq!(fdd.alpha_hat()[1], 1.0);
     }
