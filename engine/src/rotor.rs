@@ -128,61 +128,69 @@ pub fn solve_inflow(p: &RotorParams, lambda_c: f64, mu: f64, guess: f64) -> f64 
 }
 
 /// [`solve_inflow`] for many rotors at once: `lambda_i[k]` holds lane k's guess
-/// and receives its root. Lane by lane the arithmetic is exactly
-/// [`solve_inflow`]'s (so are the results, bit for bit); only the order
-/// differs: every lane's first iteration, then every unfinished lane's second,
-/// and so on. One iteration is a dependent chain of a square root and two
-/// divisions, so interleaving independent rotors lets the CPU overlap those
-/// latencies instead of waiting out each chain in turn.
+/// and receives its root. Same method, same stopping rule and the same
+/// bisection fallback, but written so the compiler vectorises it: every
+/// iteration runs over all lanes of a chunk without branches (a finished lane
+/// keeps its value), and the Newton step g/g' is formed with one division,
+/// g·r/(g'·r) with r = √(λ² + μ²), instead of two. Lanes agree with
+/// [`solve_inflow`] to rounding, not bit for bit.
 pub fn solve_inflow_lanes(p: &RotorParams, lambda_c: &[f64], mu: &[f64], lambda_i: &mut [f64]) {
     assert!(
         lambda_c.len() == lambda_i.len() && mu.len() == lambda_i.len(),
         "solve_inflow_lanes: lane counts differ"
     );
-    const CHUNK: usize = 64;
+    const CHUNK: usize = 32;
+    const ITERATING: u64 = 0;
+    const CONVERGED: u64 = 1;
+    const FALLBACK: u64 = 2;
+    let (c1, c2, c3) = (p.cf0, p.cf_lambda, p.cf_mu2);
     for start in (0..lambda_i.len()).step_by(CHUNK) {
         let end = (start + CHUNK).min(lambda_i.len());
-        let (lc, mu, x) = (
+        let m = end - start;
+        let (lc, mu, out) = (
             &lambda_c[start..end],
             &mu[start..end],
             &mut lambda_i[start..end],
         );
-        // Bit k set: lane k still iterating (a u64 for the 64 lanes of a chunk).
-        let mut iterating: u64 = if x.len() == 64 {
-            u64::MAX
-        } else {
-            (1 << x.len()) - 1
-        };
-        let mut fallback: u64 = 0;
-        for v in x.iter_mut() {
-            *v = newton_start(*v);
+        let mut x = [0.0; CHUNK];
+        let mut mu2 = [0.0; CHUNK];
+        let mut state = [ITERATING; CHUNK];
+        for k in 0..m {
+            x[k] = newton_start(out[k]);
+            mu2[k] = mu[k] * mu[k];
         }
         for _ in 0..NEWTON_ITERATIONS {
-            let mut lanes = iterating;
-            while lanes != 0 {
-                let k = lanes.trailing_zeros() as usize;
-                lanes &= lanes - 1;
-                match newton_step(p, x[k], lc[k], mu[k] * mu[k]) {
-                    NewtonStep::Converged(root) => {
-                        x[k] = root;
-                        iterating &= !(1 << k);
-                    }
-                    NewtonStep::Continue(next) => x[k] = next,
-                    NewtonStep::Fallback => {
-                        iterating &= !(1 << k);
-                        fallback |= 1 << k;
-                    }
-                }
+            for k in 0..m {
+                let (xk, l) = (x[k], x[k] + lc[k]);
+                let root = (l * l + mu2[k]).sqrt();
+                let g = c1 + c2 * l + c3 * mu2[k] - 4.0 * xk * root;
+                // g'·r = c2 r − 4r² − 4 λ_i λ; with r > 0 the descending branch
+                // (g' < 0) is q < 0. r = 0 gives 0/0 and so the fallback.
+                let q = c2 * root - 4.0 * root * root - 4.0 * xk * l;
+                let next = xk - g * root / q;
+                let ok = q < 0.0 && next >= 0.0; // false for NaN as well
+                let iterating = state[k] == ITERATING;
+                x[k] = if iterating && ok { next } else { xk };
+                state[k] = if !iterating {
+                    state[k]
+                } else if !ok {
+                    FALLBACK
+                } else if (next - xk).abs() <= NEWTON_STEP_TOLERANCE {
+                    CONVERGED
+                } else {
+                    ITERATING
+                };
             }
-            if iterating == 0 {
+            if state[..m].iter().all(|&s| s != ITERATING) {
                 break;
             }
         }
-        let mut lanes = iterating | fallback;
-        while lanes != 0 {
-            let k = lanes.trailing_zeros() as usize;
-            lanes &= lanes - 1;
-            x[k] = bisect_inflow(p, lc[k], mu[k] * mu[k]);
+        for k in 0..m {
+            out[k] = if state[k] == CONVERGED {
+                x[k]
+            } else {
+                bisect_inflow(p, lc[k], mu2[k])
+            };
         }
     }
 }
@@ -293,9 +301,10 @@ mod tests {
     }
 
     #[test]
-    fn lanes_give_each_lane_the_scalar_answer_bit_for_bit() {
+    fn lanes_give_each_lane_the_scalar_answer() {
         // Hover, forward flight, descent, a fast climb (no root), the vortex
-        // ring, bad guesses: every lane must be what solve_inflow gives it alone.
+        // ring, bad guesses: every lane must be what solve_inflow gives it alone,
+        // to the stopping rule's accuracy (both stop within 5·(1e-6)² of the root).
         let p = params();
         let cases = [
             (0.0, 0.0, 0.0781),
@@ -316,12 +325,13 @@ mod tests {
         solve_inflow_lanes(&p, &lc, &mu, &mut li);
         for (k, &(lc, mu, guess)) in lanes.iter().enumerate() {
             let alone = solve_inflow(&p, lc, mu, guess);
-            assert_eq!(
-                li[k].to_bits(),
-                alone.to_bits(),
+            assert!(
+                (li[k] - alone).abs() < 1e-11,
                 "lane {k}: {} vs {alone}",
                 li[k]
             );
+            let (g, _) = residual(&p, li[k], lc, mu * mu);
+            assert!(g.abs() < 1e-10 || li[k] == 0.0, "lane {k}: residual {g}");
         }
     }
 
