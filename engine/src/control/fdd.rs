@@ -888,15 +888,18 @@ fn jacobi_solve(
         *xa = r * di;
     }
     for _ in 0..sweeps {
-        // work = Y x, column by column (contiguous, so it vectorises).
-        work.fill(0.0);
-        for (col, &xb) in y_mat.chunks_exact(n).zip(x.iter()) {
-            for (w, &v) in work.iter_mut().zip(col) {
-                *w += v * xb;
-            }
+        // (Y x)_a as the dot product of column a with x (Y is symmetric): one
+        // contiguous, vectorised reduction per row.
+        for (((w, col), &r), &di) in work
+            .iter_mut()
+            .zip(y_mat.chunks_exact(n))
+            .zip(rhs)
+            .zip(inv_diag)
+        {
+            *w = (r - dot(col, x)) * di;
         }
-        for ((xa, (&r, &w)), &di) in x.iter_mut().zip(rhs.iter().zip(work.iter())).zip(inv_diag) {
-            *xa += (r - w) * di;
+        for (xa, &w) in x.iter_mut().zip(work.iter()) {
+            *xa += w;
         }
     }
 }
