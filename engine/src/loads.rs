@@ -198,14 +198,27 @@ pub fn airframe_loads(
             // Eqs. 10, 13: s_Rj × f_Rj (gives −f ℓ sinβ, f ℓ cosβ, and the h_r H terms) and −ε τ.
             moment += geo.position_b.cross(&f_rotor);
             moment.z -= geo.spin * load.torque_nm;
-            // Eqs. 21–23: the motor sees the drag torque the propeller actually makes.
-            load.current_a = motor::current(&p.motor, inputs.throttle[j], omega);
+            rotors[j] = load;
+        }
+        // Eqs. 21–23, a pass of their own (no branches, so it vectorises): the
+        // motor sees the drag torque the propeller actually makes.
+        for ((load, &throttle), &omega) in rotors[start..end]
+            .iter_mut()
+            .zip(&inputs.throttle[start..end])
+            .zip(&rotor_speed[start..end])
+        {
+            load.current_a = motor::current(&p.motor, throttle, omega);
             load.omega_dot = motor::omega_dot(&p.motor, load.current_a, omega, load.torque_nm);
-            if opt.rotor_gyroscopics {
+        }
+        if opt.rotor_gyroscopics {
+            for ((load, geo), &omega) in rotors[start..end]
+                .iter()
+                .zip(&vehicle.rotors[start..end])
+                .zip(&rotor_speed[start..end])
+            {
                 momentum_z += p.motor.rotor_inertia_kg_m2 * geo.spin * omega;
                 momentum_z_dot += p.motor.rotor_inertia_kg_m2 * geo.spin * load.omega_dot;
             }
-            rotors[j] = load;
         }
     }
     if opt.body_drag {
