@@ -17,7 +17,7 @@ use crate::rigid_body::{self, MassProperties, RigidBodyRates, RigidBodyState};
 use crate::sensors::{self, Measurement, TrueSignals};
 use crate::vehicle::Vehicle;
 use crate::wind::dryden::TurbulenceState;
-use crate::wind::WindConfig;
+use crate::wind::{WindConfig, WindDirections};
 
 /// Integration settings and the sanity envelope.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -218,6 +218,8 @@ pub struct Plant {
 struct StepInputs<'a> {
     t0: f64,
     env: &'a Environment,
+    /// `env.wind.directions()`, once per step rather than once per stage.
+    wind_dirs: WindDirections,
     throttle: &'a [f64],
 }
 
@@ -284,10 +286,13 @@ impl Plant {
     ) -> StepOutcome {
         let h = self.config.dt_s;
         let t0 = state.t(self);
+        let wind_dirs = env.wind.directions();
         if state.step_index % self.config.turbulence_every() == 0
             && env.wind.turbulence.w20_m_s > 0.0
         {
-            let mean = env.wind.mean_wind_ned(state.altitude_m(), t0);
+            let mean = env
+                .wind
+                .mean_wind_ned_toward(&wind_dirs, state.altitude_m(), t0);
             let airspeed = (state.velocity_ned() - mean).norm();
             state.turbulence.step(
                 &env.wind.turbulence,
@@ -306,6 +311,7 @@ impl Plant {
         let inputs = StepInputs {
             t0,
             env,
+            wind_dirs,
             throttle: &state.applied_throttle,
         };
         let s0 = state.body;
@@ -405,10 +411,12 @@ impl Plant {
     ) -> RigidBodyRates {
         let t = inputs.t0 + dt;
         let altitude = -body.position_ned.z;
-        let air = inputs
-            .env
-            .wind
-            .air_velocity_ned(&state.turbulence, altitude, t);
+        let air = inputs.env.wind.air_velocity_ned_toward(
+            &inputs.wind_dirs,
+            &state.turbulence,
+            altitude,
+            t,
+        );
         let load_inputs = LoadInputs {
             air_velocity_ned: air,
             throttle: inputs.throttle,

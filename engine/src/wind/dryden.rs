@@ -190,6 +190,17 @@ impl TurbulenceState {
     /// above ground): the normalised states scaled by that height's σ and
     /// rotated from mean-wind axes into NED. Zero when turbulence is off.
     pub fn velocity_ned(&self, cfg: &Turbulence, height_agl_m: f64) -> Vector3<f64> {
+        self.velocity_ned_toward(cfg, height_agl_m, &toward_unit_ned(cfg.from_deg))
+    }
+
+    /// [`Self::velocity_ned`] with the mean-wind axis e_u given (the unit
+    /// vector toward which `cfg.from_deg` blows).
+    pub fn velocity_ned_toward(
+        &self,
+        cfg: &Turbulence,
+        height_agl_m: f64,
+        e_u: &Vector3<f64>,
+    ) -> Vector3<f64> {
         if !cfg.is_enabled() {
             return Vector3::zeros();
         }
@@ -197,7 +208,6 @@ impl TurbulenceState {
         let u = s.sigma_u * self.u;
         let v = s.sigma_v * 0.5 * (self.v[0] + SQRT_3 * self.v[1]);
         let w = s.sigma_w * 0.5 * (self.w[0] + SQRT_3 * self.w[1]);
-        let e_u = toward_unit_ned(cfg.from_deg);
         // e_v = down × e_u: 90° to the right of e_u.
         let e_v = Vector3::new(-e_u.y, e_u.x, 0.0);
         u * e_u + v * e_v + Vector3::new(0.0, 0.0, w)

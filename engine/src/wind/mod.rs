@@ -126,11 +126,33 @@ impl WindConfig {
         Ok(())
     }
 
+    /// The constant directions of the steady wind, the shear and the
+    /// turbulence's mean-wind axis (three `sin_cos`), for callers that
+    /// evaluate the wind many times: the `*_toward` methods take them.
+    pub fn directions(&self) -> WindDirections {
+        WindDirections {
+            steady: toward_unit_ned(self.steady.from_deg),
+            shear: toward_unit_ned(self.shear.from_deg),
+            turbulence: toward_unit_ned(self.turbulence.from_deg),
+        }
+    }
+
     /// The deterministic wind in NED (m/s): steady + shear (A.3) + gusts (A.4),
     /// at `height_agl_m` (m above ground) and time `t` (s).
     pub fn mean_wind_ned(&self, height_agl_m: f64, t: f64) -> Vector3<f64> {
-        self.steady.velocity_ned()
-            + self.shear.velocity_ned(height_agl_m)
+        self.mean_wind_ned_toward(&self.directions(), height_agl_m, t)
+    }
+
+    /// [`Self::mean_wind_ned`] with the directions given (`dirs` must be
+    /// this wind's [`Self::directions`]).
+    pub fn mean_wind_ned_toward(
+        &self,
+        dirs: &WindDirections,
+        height_agl_m: f64,
+        t: f64,
+    ) -> Vector3<f64> {
+        self.steady.speed_m_s * dirs.steady
+            + self.shear.speed_at(height_agl_m) * dirs.shear
             + self.gusts.velocity_ned(t)
     }
 
@@ -143,9 +165,33 @@ impl WindConfig {
         height_agl_m: f64,
         t: f64,
     ) -> Vector3<f64> {
-        self.mean_wind_ned(height_agl_m, t)
-            + turbulence.velocity_ned(&self.turbulence, height_agl_m)
+        self.air_velocity_ned_toward(&self.directions(), turbulence, height_agl_m, t)
     }
+
+    /// [`Self::air_velocity_ned`] with the directions given (`dirs` must be
+    /// this wind's [`Self::directions`]).
+    pub fn air_velocity_ned_toward(
+        &self,
+        dirs: &WindDirections,
+        turbulence: &TurbulenceState,
+        height_agl_m: f64,
+        t: f64,
+    ) -> Vector3<f64> {
+        self.mean_wind_ned_toward(dirs, height_agl_m, t)
+            + turbulence.velocity_ned_toward(&self.turbulence, height_agl_m, &dirs.turbulence)
+    }
+}
+
+/// Unit vectors (NED) toward which the steady wind, the shear and the
+/// turbulence's mean wind blow: [`WindConfig::directions`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindDirections {
+    /// Toward which the steady wind blows (eq. A.3).
+    pub steady: Vector3<f64>,
+    /// Toward which the shear wind blows (eq. A.3).
+    pub shear: Vector3<f64>,
+    /// The turbulence's mean-wind axis e_u (Dryden's u component).
+    pub turbulence: Vector3<f64>,
 }
 
 /// Steady horizontal wind of constant speed and direction (eq. A.3).
