@@ -149,7 +149,6 @@ pub fn airframe_loads(
             let alpha = inputs.alpha[j];
             let v_r = v_r[k];
             let mut load = RotorLoad::default();
-            let mut f_rotor = Vector3::zeros();
             if next_turning < count && turning[next_turning] == j {
                 let (lambda_c, mu, lambda_i) =
                     (lc[next_turning], mu[next_turning], li[next_turning]);
@@ -190,15 +189,21 @@ pub fn airframe_loads(
                 let x = -v_r.z + slipstream * load.induced_velocity_m_s;
                 load.rod_force_n = rod_factor * x * x.abs();
             }
-            f_rotor.x = load.h_force_b[0];
-            f_rotor.y = load.h_force_b[1];
+            rotors[j] = load;
+        }
+        // The sums over rotors, a pass of their own so the rotors above carry
+        // no dependency from one to the next.
+        for (load, geo) in rotors[start..end].iter().zip(&vehicle.rotors[start..end]) {
             // Eq. 12 (thrust up, −z_B) plus the rods' download under the same hub.
-            f_rotor.z = load.rod_force_n - load.thrust_n;
+            let f_rotor = Vector3::new(
+                load.h_force_b[0],
+                load.h_force_b[1],
+                load.rod_force_n - load.thrust_n,
+            );
             force += f_rotor;
             // Eqs. 10, 13: s_Rj × f_Rj (gives −f ℓ sinβ, f ℓ cosβ, and the h_r H terms) and −ε τ.
             moment += geo.position_b.cross(&f_rotor);
             moment.z -= geo.spin * load.torque_nm;
-            rotors[j] = load;
         }
         // Eqs. 21–23, a pass of their own (no branches, so it vectorises): the
         // motor sees the drag torque the propeller actually makes.
