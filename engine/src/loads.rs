@@ -109,10 +109,12 @@ pub fn airframe_loads(
     let mut moment = Vector3::zeros();
     let mut momentum_z = 0.0;
     let mut momentum_z_dot = 0.0;
-    // Rotors go in chunks, each in three passes: airspeeds and inflow inputs,
-    // the inflow solves of all the chunk's turning rotors together
-    // (`solve_inflow_lanes`, whose interleaving hides the Newton chains'
-    // latency), then the loads. Per rotor the arithmetic is that of one pass.
+    // Rotors go in chunks, each in passes: airspeeds and inflow inputs, the
+    // inflow solves of all the chunk's turning rotors together
+    // (`solve_inflow_lanes`, vectorised), the rotor loads, their force and
+    // moment sums, the motor equations, the rotor momentum sums. Passes
+    // without a dependency from one rotor to the next let the CPU (or the
+    // compiler) work on several rotors at once; the sums keep rotor order.
     const CHUNK: usize = 24;
     let n = vehicle.rotors.len();
     for start in (0..n).step_by(CHUNK) {
