@@ -152,7 +152,7 @@ pub fn airframe_loads(
             let v_r = v_r[k];
             let mut load = RotorLoad::default();
             if next_turning < count && turning[next_turning] == j {
-                let (lambda_c, mu, lambda_i) =
+                let (lambda_c, mu_j, lambda_i) =
                     (lc[next_turning], mu[next_turning], li[next_turning]);
                 next_turning += 1;
                 let tip = omega * radius;
@@ -163,7 +163,7 @@ pub fn airframe_loads(
                     &Inflow {
                         lambda_c,
                         lambda_i,
-                        mu,
+                        mu: mu_j,
                     },
                 );
                 let w2 = omega * omega;

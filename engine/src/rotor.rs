@@ -71,16 +71,6 @@ const NEWTON_STEP_TOLERANCE: f64 = 1e-6;
 /// Bisection stops at this bracket width.
 const BISECTION_TOLERANCE: f64 = 1e-14;
 
-/// One Newton iteration's verdict on eq. 19 (see [`solve_inflow`]).
-enum NewtonStep {
-    /// The step was below the tolerance: this is the root.
-    Converged(f64),
-    /// Take this iterate and go on.
-    Continue(f64),
-    /// Not on the descending branch, or the step left λ_i ≥ 0: bisect instead.
-    Fallback,
-}
-
 /// Initial iterate of Newton's method from the caller's guess.
 #[inline]
 fn newton_start(guess: f64) -> f64 {
@@ -88,24 +78,6 @@ fn newton_start(guess: f64) -> f64 {
         guess
     } else {
         0.1
-    }
-}
-
-#[inline]
-fn newton_step(p: &RotorParams, x: f64, lambda_c: f64, mu2: f64) -> NewtonStep {
-    let (g, dg) = residual(p, x, lambda_c, mu2);
-    if dg >= 0.0 || !dg.is_finite() {
-        return NewtonStep::Fallback; // not the descending branch
-    }
-    let next = x - g / dg;
-    if !(next >= 0.0) {
-        return NewtonStep::Fallback; // overshoot below zero, or no positive root
-    }
-    // Quadratic convergence: after a step this small the error is ~step².
-    if (next - x).abs() <= NEWTON_STEP_TOLERANCE {
-        NewtonStep::Converged(next)
-    } else {
-        NewtonStep::Continue(next)
     }
 }
 
@@ -118,11 +90,19 @@ pub fn solve_inflow(p: &RotorParams, lambda_c: f64, mu: f64, guess: f64) -> f64 
     let mu2 = mu * mu;
     let mut x = newton_start(guess);
     for _ in 0..NEWTON_ITERATIONS {
-        match newton_step(p, x, lambda_c, mu2) {
-            NewtonStep::Converged(root) => return root,
-            NewtonStep::Continue(next) => x = next,
-            NewtonStep::Fallback => break,
+        let (g, dg) = residual(p, x, lambda_c, mu2);
+        if dg >= 0.0 || !dg.is_finite() {
+            break; // not the descending branch: fall back
         }
+        let next = x - g / dg;
+        if !(next >= 0.0) {
+            break; // overshoot below zero, or no positive root: fall back
+        }
+        // Quadratic convergence: after a step this small the error is ~step².
+        if (next - x).abs() <= NEWTON_STEP_TOLERANCE {
+            return next;
+        }
+        x = next;
     }
     bisect_inflow(p, lambda_c, mu2)
 }
@@ -317,7 +297,7 @@ mod tests {
             (0.1, 0.0, 1e-3),
             (-0.02, 0.3, 0.5),
         ];
-        // 70 lanes: more than one 64-lane chunk.
+        // 70 lanes: more than two 32-lane chunks.
         let lanes: Vec<_> = (0..70).map(|k| cases[k % cases.len()]).collect();
         let lc: Vec<f64> = lanes.iter().map(|c| c.0).collect();
         let mu: Vec<f64> = lanes.iter().map(|c| c.1).collect();

@@ -828,7 +828,7 @@ fn measure_dominance(n: usize, dom: &mut Dominance, y_mat: &[f64], level: f64) {
         inv_diag[i] = 1.0 / d;
     }
     // Column b's scaled sum is row b's (Y is symmetric); the diagonal term is
-    // left out by zeroing it after the column's pass.
+    // summed with the rest and subtracted after the column's pass.
     for (b, col) in y_mat.chunks_exact(n).enumerate() {
         let mut sum = 0.0;
         for (v, &da) in col.iter().zip(inv_sqrt.iter()) {
@@ -1220,8 +1220,10 @@ mod tests {
         (n_new, alpha)
     }
 
-    /// One step of the information-form RLS core exactly as `update` runs it
-    /// (forget, 4 dense rows, N unit rows, solve), without clamp or guard.
+    /// One step of the information-form RLS core as `update` runs it (forget,
+    /// 4 dense rows, N unit rows, solve), with the Cholesky solver (the
+    /// Jacobi one is checked in `jacobi_sweeps_solve_dominant_systems_to_rounding`
+    /// and `update_runs_the_batch_rls`), without clamp or guard.
     fn information_step(
         y_mat: &mut [f64],
         alpha: &mut [f64],
@@ -1253,12 +1255,6 @@ mod tests {
             .collect();
         for (a, d) in alpha.iter_mut().zip(&g) {
             *a += d;
-        }
-        // Only the lower triangle is kept: mirror it for the checks.
-        for b in 0..n {
-            for a in 0..b {
-                y_mat[b * n + a] = y_mat[a * n + b];
-            }
         }
         // diag(Y⁻¹) from L⁻¹ against nalgebra's inverse.
         let ym = DMatrix::from_column_slice(n, n, y_mat);
