@@ -28,6 +28,7 @@ pub mod config_error;
 pub mod control;
 pub mod disturbance;
 pub mod faults;
+pub mod isa;
 pub mod loads;
 pub mod motor;
 pub mod open_loop;

@@ -80,6 +80,7 @@ pub struct LoadInputs<'a> {
 ///
 /// `lambda_guess` holds each rotor's previous λ_i (Newton warm start, eq. 19)
 /// and receives the new ones.
+#[inline(always)] // into the plant's stage kernel (crate::isa)
 pub fn airframe_loads(
     vehicle: &Vehicle,
     state: &RigidBodyState,

@@ -395,9 +395,84 @@ impl Plant {
         self.check(state)
     }
 
-    /// One evaluation of the full right-hand side at t0 + `dt`.
+    /// One evaluation of the full right-hand side at t0 + `dt`, a kernel of
+    /// [`crate::isa`] (the widest vectors the CPU has, the same bits).
     #[allow(clippy::too_many_arguments)]
     fn stage(
+        &self,
+        state: &PlantState,
+        inputs: &StepInputs<'_>,
+        dt: f64,
+        body: &RigidBodyState,
+        rotor_speed: &[f64],
+        alpha: &[f64],
+        lambda: &mut [f64],
+        loads: &mut [RotorLoad],
+        speed_dot: &mut [f64],
+    ) -> RigidBodyRates {
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA, all `stage_wide` is compiled for.
+            return unsafe {
+                self.stage_wide(
+                    state,
+                    inputs,
+                    dt,
+                    body,
+                    rotor_speed,
+                    alpha,
+                    lambda,
+                    loads,
+                    speed_dot,
+                )
+            };
+        }
+        self.stage_portable(
+            state,
+            inputs,
+            dt,
+            body,
+            rotor_speed,
+            alpha,
+            lambda,
+            loads,
+            speed_dot,
+        )
+    }
+
+    /// [`Self::stage_portable`] compiled for AVX2 (`crate::isa`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn stage_wide(
+        &self,
+        state: &PlantState,
+        inputs: &StepInputs<'_>,
+        dt: f64,
+        body: &RigidBodyState,
+        rotor_speed: &[f64],
+        alpha: &[f64],
+        lambda: &mut [f64],
+        loads: &mut [RotorLoad],
+        speed_dot: &mut [f64],
+    ) -> RigidBodyRates {
+        self.stage_portable(
+            state,
+            inputs,
+            dt,
+            body,
+            rotor_speed,
+            alpha,
+            lambda,
+            loads,
+            speed_dot,
+        )
+    }
+
+    /// [`Self::stage`] as written, for whichever build inlines it.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn stage_portable(
         &self,
         state: &PlantState,
         inputs: &StepInputs<'_>,
@@ -597,5 +672,111 @@ fn advance(s0: &RigidBodyState, k: &RigidBodyRates, h: f64) -> RigidBodyState {
 fn axpy(out: &mut [f64], x: &[f64], a: f64, y: &[f64]) {
     for ((o, &xi), &yi) in out.iter_mut().zip(x).zip(y) {
         *o = xi + a * yi;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{open_loop::paper_weather, trim, vehicle::VehicleParams};
+    use rand::SeedableRng;
+
+    #[test]
+    fn stage_kernel_builds_agree_bit_for_bit() {
+        // `crate::isa`: the AVX2 build of the stage kernel against the portable
+        // one, at every RK4 stage offset, over 4 s of the paper's turbulent
+        // weather, 2 m above the ground (ground effect), with unequal throttles,
+        // two faulted rotors (α = 0.4, 0) and two opposite rotors stopped (the
+        // non-turning branch).
+        if !crate::isa::wide_vectors() {
+            eprintln!("this CPU has no AVX2: only the portable build exists here");
+            return;
+        }
+        let plant = Plant::new(
+            Vehicle::new(VehicleParams::default()).unwrap(),
+            PlantConfig::default(),
+        )
+        .unwrap();
+        let hover = trim::hover_trim(&plant, 2.0).unwrap();
+        let env = paper_weather();
+        let n = plant.vehicle.rotor_count();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut omega0 = hover.omega_rad_s.clone();
+        omega0[5] = 0.0;
+        omega0[11] = 0.0;
+        let mut state = plant.initial_state(trim::trimmed_state(2.0, 0.0), &omega0, &env, &mut rng);
+        let mut throttle: Vec<f64> = hover
+            .throttle
+            .iter()
+            .enumerate()
+            .map(|(j, &s)| s * (1.1 + 0.002 * (j as f64 - 8.5)))
+            .collect();
+        throttle[5] = 0.0;
+        throttle[11] = 0.0;
+        let mut alpha = vec![1.0; n];
+        alpha[2] = 0.4;
+        alpha[9] = 0.0;
+        let mut compared = 0;
+        for _ in 0..400 {
+            let inputs = StepInputs {
+                t0: state.t(&plant),
+                env: &env,
+                wind_dirs: env.wind.directions(),
+                throttle: &throttle,
+            };
+            for dt in [0.0, 0.005, 0.01] {
+                let run = |wide: bool| {
+                    let mut lambda = state.lambda_i.clone();
+                    let mut loads = vec![RotorLoad::default(); n];
+                    let mut speed_dot = vec![0.0; n];
+                    let args = (
+                        &state,
+                        &inputs,
+                        dt,
+                        &state.body,
+                        &state.rotor_speed_rad_s[..],
+                    );
+                    let rates = if wide {
+                        // SAFETY: `wide_vectors()` checked above.
+                        unsafe {
+                            plant.stage_wide(
+                                args.0,
+                                args.1,
+                                args.2,
+                                args.3,
+                                args.4,
+                                &alpha,
+                                &mut lambda,
+                                &mut loads,
+                                &mut speed_dot,
+                            )
+                        }
+                    } else {
+                        plant.stage_portable(
+                            args.0,
+                            args.1,
+                            args.2,
+                            args.3,
+                            args.4,
+                            &alpha,
+                            &mut lambda,
+                            &mut loads,
+                            &mut speed_dot,
+                        )
+                    };
+                    format!("{rates:?} {lambda:?} {loads:?} {speed_dot:?}")
+                };
+                assert_eq!(run(true), run(false), "t {} dt {dt}", inputs.t0);
+            }
+            compared += 1;
+            if !plant
+                .step(&mut state, &env, &throttle, &mut rng)
+                .is_flying()
+            {
+                break;
+            }
+        }
+        assert!(compared >= 200, "the flight ended after {compared} steps");
+        assert!(state.rotor_speed_rad_s[5] < plant.vehicle.params.rotor.min_speed_rad_s);
     }
 }

@@ -60,7 +60,7 @@ pub struct BodyLoads {
 }
 
 /// The right-hand side of eq. 1.
-#[inline]
+#[inline(always)] // into the plant's stage kernel (crate::isa)
 pub fn derivative(mp: &MassProperties, s: &RigidBodyState, loads: &BodyLoads) -> RigidBodyRates {
     let w = s.body_rates_b;
     let r_lb = s.attitude.to_rotation_matrix();

@@ -114,6 +114,7 @@ pub fn solve_inflow(p: &RotorParams, lambda_c: f64, mu: f64, guess: f64) -> f64 
 /// keeps its value), and the Newton step g/g' is formed with one division,
 /// g·r/(g'·r) with r = √(λ² + μ²), instead of two. Lanes agree with
 /// [`solve_inflow`] to rounding, not bit for bit.
+#[inline(always)] // into the plant's stage kernel (crate::isa)
 pub fn solve_inflow_lanes(p: &RotorParams, lambda_c: &[f64], mu: &[f64], lambda_i: &mut [f64]) {
     assert!(
         lambda_c.len() == lambda_i.len() && mu.len() == lambda_i.len(),

@@ -401,8 +401,27 @@ impl InnerLoop {
         &self.model
     }
 
-    /// Eq. 36: the desired virtual control v_c = [F_T, τ_x, τ_y, τ_z].
+    /// Eq. 36: the desired virtual control v_c = [F_T, τ_x, τ_y, τ_z]. A
+    /// kernel of [`crate::isa`] (the widest vectors the CPU has, the same bits).
     pub fn command(&mut self, m: &InnerMeasurement, r: &InnerReference) -> Vector4<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA, all `command_wide` is compiled for.
+            return unsafe { self.command_wide(m, r) };
+        }
+        self.command_portable(m, r)
+    }
+
+    /// [`Self::command_portable`] compiled for AVX2 (`crate::isa`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn command_wide(&mut self, m: &InnerMeasurement, r: &InnerReference) -> Vector4<f64> {
+        self.command_portable(m, r)
+    }
+
+    /// [`Self::command`] as written, for whichever build inlines it.
+    #[inline(always)]
+    fn command_portable(&mut self, m: &InnerMeasurement, r: &InnerReference) -> Vector4<f64> {
         let g = &self.gains;
         let x = m.x();
         let x_dot = m.x_dot();
@@ -479,8 +498,27 @@ impl InnerLoop {
     }
 
     /// Advances the observer, MTE and adaptive laws over `dt` with the virtual
-    /// control `v` actually applied (after allocation limits and the safety filter).
+    /// control `v` actually applied (after allocation limits and the safety
+    /// filter). A kernel of [`crate::isa`].
     pub fn advance(&mut self, v: &Vector4<f64>, dt: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA, all `advance_wide` is compiled for.
+            return unsafe { self.advance_wide(v, dt) };
+        }
+        self.advance_portable(v, dt)
+    }
+
+    /// [`Self::advance_portable`] compiled for AVX2 (`crate::isa`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn advance_wide(&mut self, v: &Vector4<f64>, dt: f64) {
+        self.advance_portable(v, dt)
+    }
+
+    /// [`Self::advance`] as written, for whichever build inlines it.
+    #[inline(always)]
+    fn advance_portable(&mut self, v: &Vector4<f64>, dt: f64) {
         let g = &self.gains;
         let w = &self.work;
         let k = Vector4::from(g.k);
@@ -595,6 +633,54 @@ mod tests {
         for j in 0..4 {
             let expected = 0.5 * (1.0 - 0.01 * 2.0 * 0.02 * e_c[j].abs());
             assert!((l.weights[j] - expected).abs() < 1e-15, "column {j}");
+        }
+    }
+
+    #[test]
+    fn command_and_advance_kernel_builds_agree_bit_for_bit() {
+        // `crate::isa`: the AVX2 builds of the two kernels against the portable
+        // ones over 2000 periods of random measurements and references, the
+        // applied control differing from the command (input limits, eq. 33).
+        if !crate::isa::wide_vectors() {
+            eprintln!("this CPU has no AVX2: only the portable build exists here");
+            return;
+        }
+        use rand::Rng;
+        let gains = InnerLoopGains::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut portable = InnerLoop::new(&gains, model(), &mut rng);
+        let mut wide = portable.clone();
+        let mut r3 = |s: f64| Vector3::from_fn(|_, _| s * (rng.gen::<f64>() - 0.5));
+        for k in 0..2000 {
+            let m = InnerMeasurement {
+                euler_rad: r3(0.3),
+                body_rates_rad_s: r3(0.2),
+                velocity_b_m_s: r3(20.0),
+                z_m: -100.0 + r3(2.0).x,
+                z_rate_m_s: r3(1.0).y,
+            };
+            let r = InnerReference {
+                x: Vector4::new(r3(0.2).x, r3(0.2).y, r3(0.5).z, -100.0),
+                x_dot: Vector4::new(r3(0.1).x, r3(0.1).y, 0.0, r3(1.0).z),
+                x_ddot: Vector4::new(r3(0.1).x, r3(0.1).y, 0.0, 0.0),
+            };
+            let v_p = portable.command_portable(&m, &r);
+            // SAFETY: `wide_vectors()` checked above.
+            let v_w = unsafe { wide.command_wide(&m, &r) };
+            assert_eq!(
+                format!("{v_w:?}"),
+                format!("{v_p:?}"),
+                "command, period {k}"
+            );
+            let v = v_p.component_mul(&Vector4::new(0.9, 1.0, 0.8, 1.0));
+            portable.advance_portable(&v, 0.01);
+            // SAFETY: as above.
+            unsafe { wide.advance_wide(&v, 0.01) };
+            assert_eq!(
+                format!("{wide:?}"),
+                format!("{portable:?}"),
+                "advance, period {k}"
+            );
         }
     }
 

@@ -258,7 +258,8 @@ pub struct Fdd {
     scratch_work: Vec<f64>,
     scratch_dominance: Dominance,
     scratch_flagged: Vec<(usize, f64)>,
-    scratch_sort: Vec<f64>,
+    /// Scratch for the median's sort keys.
+    scratch_keys: Vec<i64>,
 }
 
 impl Fdd {
@@ -344,7 +345,7 @@ impl Fdd {
             scratch_work: vec![0.0; n],
             scratch_dominance: Dominance::new(n),
             scratch_flagged: Vec::with_capacity(n),
-            scratch_sort: vec![0.0; n],
+            scratch_keys: vec![0; n],
         })
     }
 
@@ -400,6 +401,25 @@ impl Fdd {
     /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
     /// `dt_s` is not positive.
     pub fn update(&mut self, inputs: &FddInputs<'_>) {
+        // A kernel of `crate::isa`: the widest vectors the CPU has, the same bits.
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA, all `update_wide` is compiled for.
+            return unsafe { self.update_wide(inputs) };
+        }
+        self.update_portable(inputs)
+    }
+
+    /// [`Self::update_portable`] compiled for AVX2 (`crate::isa`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn update_wide(&mut self, inputs: &FddInputs<'_>) {
+        self.update_portable(inputs)
+    }
+
+    /// [`Self::update`] as written, for whichever build inlines it.
+    #[inline(always)]
+    fn update_portable(&mut self, inputs: &FddInputs<'_>) {
         let n = self.rotor_count();
         assert_eq!(
             inputs.rotor_speed_rad_s.len(),
@@ -423,7 +443,8 @@ impl Fdd {
         }
 
         // ---- Algorithm 1 line 20: d̄ = median_j x̂2_j.
-        self.median_drag = median(&self.x2, &mut self.scratch_sort).max(self.median_floor);
+        self.median_drag =
+            with_const_n!(n, median(&self.x2, &mut self.scratch_keys)).max(self.median_floor);
 
         // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23, in information form.
         self.scratch_g.fill(0.0);
@@ -551,7 +572,7 @@ impl Fdd {
     }
 
     /// Algorithm 1 lines 8–18 for motor `j`.
-    #[inline]
+    #[inline(always)] // into the update kernel (crate::isa)
     fn motor_ekf_step(&mut self, j: usize, ts: f64, z: f64, current: f64) {
         let (k1, k2, k3) = (self.k1, self.k2, self.k3);
         let lm = self.lambda_m;
@@ -654,20 +675,42 @@ impl Fdd {
     }
 }
 
-/// Median of `x` (mean of the two middle values for an even count), using
-/// `buf` (same length) as scratch.
-fn median(x: &[f64], buf: &mut [f64]) -> f64 {
-    buf.copy_from_slice(x);
-    let n = buf.len();
-    let mid = n / 2;
-    let (lower, upper, _) = buf.select_nth_unstable_by(mid, f64::total_cmp);
-    let upper = *upper;
-    if n % 2 == 1 {
-        upper
-    } else {
-        let lower_max = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        0.5 * (lower_max + upper)
+/// Median of `x` (mean of the two middle values for an even count), by
+/// rank counting: x_i fills the sorted positions [#{x_j < x_i}, #{x_j ≤ x_i})
+/// in `f64::total_cmp` order, so the middle positions are found with n²
+/// branch-free comparisons that vectorise, where a sort's data-dependent
+/// branches mispredict (the drags of healthy rotors differ by noise only and
+/// change places every sample). `x` and `keys` (scratch) are n long.
+#[inline(always)] // into the update kernel (crate::isa)
+fn median(n: usize, x: &[f64], keys: &mut [i64]) -> f64 {
+    let (x, keys) = (&x[..n], &mut keys[..n]);
+    for (k, v) in keys.iter_mut().zip(x) {
+        *k = total_order_key(*v);
     }
+    let (lo, hi) = ((n - 1) / 2, n / 2);
+    let (mut v_lo, mut v_hi) = (f64::NAN, f64::NAN);
+    for (&xi, &ki) in x.iter().zip(keys.iter()) {
+        let below = keys.iter().map(|&k| usize::from(k < ki)).sum::<usize>();
+        let up_to = keys.iter().map(|&k| usize::from(k <= ki)).sum::<usize>();
+        if below <= lo && lo < up_to {
+            v_lo = xi;
+        }
+        if below <= hi && hi < up_to {
+            v_hi = xi;
+        }
+    }
+    if lo == hi {
+        v_hi
+    } else {
+        0.5 * (v_lo + v_hi)
+    }
+}
+
+/// An integer whose order is `f64::total_cmp`'s (the same transform it uses).
+#[inline(always)]
+fn total_order_key(v: f64) -> i64 {
+    let bits = v.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
 
 /// Y ← λ Y + Σ_i φ_i φ_iᵀ, for the attitude rows φ_i stored one after
@@ -956,6 +999,50 @@ mod tests {
     const SIGMA_W: f64 = 0.5; // rad/s
     const SIGMA_I: f64 = 0.2; // A
 
+    fn median_of(x: &[f64], keys: &mut [i64]) -> f64 {
+        median(x.len(), x, keys)
+    }
+
+    #[test]
+    fn median_is_the_sorted_middle() {
+        // Hand cases (ties, signed zeros, negatives), then random vectors with
+        // ties against a full sort.
+        let mut keys = vec![0; 18];
+        assert_eq!(median_of(&[3.0, 1.0, 2.0], &mut keys), 2.0);
+        assert_eq!(median_of(&[4.0, -1.0, 2.0, 3.0], &mut keys), 2.5);
+        assert_eq!(median_of(&[2.0, 2.0, 2.0, 1.0], &mut keys), 2.0);
+        assert_eq!(median_of(&[5.0, 1.0, 5.0, 1.0, 5.0], &mut keys), 5.0);
+        assert_eq!(median_of(&[7.5], &mut keys), 7.5);
+        assert!(median_of(&[0.0, -0.0, -0.0], &mut keys).is_sign_negative());
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for n in [1usize, 2, 7, 18] {
+            for trial in 0..300 {
+                let x: Vec<f64> = (0..n)
+                    .map(|_| {
+                        let v = rng.gen::<f64>() - 0.5;
+                        if trial % 3 == 0 {
+                            (v * 4.0).round()
+                        } else {
+                            v
+                        }
+                    })
+                    .collect();
+                let mut sorted = x.clone();
+                sorted.sort_by(f64::total_cmp);
+                let expected = if n % 2 == 1 {
+                    sorted[n / 2]
+                } else {
+                    0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+                };
+                assert_eq!(
+                    median_of(&x, &mut keys).to_bits(),
+                    expected.to_bits(),
+                    "n {n} trial {trial}: {x:?}"
+                );
+            }
+        }
+    }
+
     fn rk4_motor(p: &MotorParams, omega: f64, throttle: f64, x2: f64, h: f64) -> f64 {
         let f = |w: f64| {
             crate::motor::omega_dot(p, crate::motor::current(p, throttle, w), w, x2 * w * w)
@@ -1075,6 +1162,65 @@ mod tests {
         assert!(worst_pre < 0.05, "before step {worst_pre}");
         assert!(worst_post < 0.05, "after step {worst_post}");
         assert!(settle < 5.0, "settle {settle}");
+    }
+
+    #[test]
+    fn update_kernel_builds_agree_bit_for_bit() {
+        // `crate::isa`: the AVX2 build of the update kernel against the
+        // portable one, sample by sample, through a healthy phase, a total
+        // failure (the wind-up guard and its flagged rotor) and a partial one,
+        // with attitude rows.
+        if !crate::isa::wide_vectors() {
+            eprintln!("this CPU has no AVX2: only the portable build exists here");
+            return;
+        }
+        let n = 18;
+        let drags: Vec<f64> = (0..n).map(|j| D_S * (1.0 + 0.002 * j as f64)).collect();
+        let phi_att = attitude_regressor(n);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut bench = Bench::new(&drags);
+        let (mut w, mut i) = (vec![0.0; n], vec![0.0; n]);
+        bench.measure(&mut rng, &mut w, &mut i);
+        let mut portable = Fdd::new(&FddConfig::default(), &bench.p, n, D_S, &w).unwrap();
+        let mut wide = portable.clone();
+        let mut alpha_true = vec![1.0; n];
+        let mut x2 = drags.clone();
+        for k in 1..=2500 {
+            let t = k as f64 * DT;
+            if t > 5.0 {
+                alpha_true[4] = 0.0;
+            }
+            if t > 15.0 {
+                alpha_true[11] = 0.5;
+            }
+            for j in 0..n {
+                x2[j] = alpha_true[j] * drags[j];
+            }
+            bench.set_throttle(t - DT);
+            bench.advance(&x2);
+            bench.measure(&mut rng, &mut w, &mut i);
+            let target = Vector4::from_fn(|r, _| {
+                (0..n).map(|j| phi_att[(r, j)] * alpha_true[j]).sum::<f64>()
+                    + 0.05 * rng.sample::<f64, _>(StandardNormal)
+            });
+            let inputs = FddInputs {
+                dt_s: DT,
+                rotor_speed_rad_s: &w,
+                current_a: &i,
+                attitude_rows: Some(AttitudeRows {
+                    regressor: &phi_att,
+                    target,
+                }),
+            };
+            portable.update_portable(&inputs);
+            // SAFETY: `wide_vectors()` checked above.
+            unsafe { wide.update_wide(&inputs) };
+            assert_eq!(format!("{wide:?}"), format!("{portable:?}"), "sample {k}");
+        }
+        assert!(
+            portable.alpha_hat()[4] < 0.2,
+            "the failure was not diagnosed"
+        );
     }
 
     /// Synthetic attitude rows consistent with α: Φ_att of magnitude ~1 (roll,

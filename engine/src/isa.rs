@@ -1,0 +1,35 @@
+//! The hot kernels run compiled for the CPU's wider vector units when it has
+//! them, with bit-identical results.
+//!
+//! The portable x86-64 build vectorises with 2-wide SSE2. The same code
+//! compiled for AVX2 (every x86 server CPU since 2013) flies an S3 flight
+//! faster (README, Speed). Rust never contracts `a * b + c` into a fused
+//! multiply-add nor reorders floating-point operations, so both builds
+//! perform the same IEEE operations in the same order and return the same
+//! bits; libm is the same shared library either way. Each kernel's tests run
+//! it both ways and compare the bits.
+//!
+//! A kernel `f` has three parts: `f_portable`, the code, `#[inline(always)]`
+//! with its hot callees `#[inline(always)]` too; `f_wide`, which only calls
+//! `f_portable` and is compiled with `#[target_feature(enable = "avx2,fma")]`,
+//! so the whole body is inlined into it and compiled for AVX2; and `f`, which
+//! calls `f_wide` when [`wide_vectors`] and `f_portable` otherwise. Kernels
+//! must not nest: a kernel called inside another would pick again, and the
+//! portable path of the outer one would not be portable throughout.
+//!
+//! Reading the CPU's feature flags is not state: it is a fact of the machine,
+//! detected once and cached by `std`.
+
+/// Whether the CPU has AVX2 and FMA, the features the kernels' `_wide`
+/// copies are compiled for (false off x86-64).
+#[inline]
+pub fn wide_vectors() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
