@@ -14,7 +14,7 @@ use crate::disturbance::DisturbanceTorque;
 use crate::faults::FaultSchedule;
 use crate::loads::{airframe_loads, LoadInputs, ModelOptions, RotorLoad};
 use crate::rigid_body::{self, MassProperties, RigidBodyRates, RigidBodyState};
-use crate::sensors::{self, Measurement, TrueSignals};
+use crate::sensors::{self, Measurement};
 use crate::vehicle::Vehicle;
 use crate::wind::dryden::TurbulenceState;
 use crate::wind::{WindConfig, WindDirections};
@@ -554,23 +554,38 @@ impl Plant {
         noise_scale: f64,
         rng: &mut R,
     ) -> Measurement {
+        let mut m = Measurement::zeroed(self.vehicle.rotor_count());
+        self.measure_into(state, noise_scale, rng, &mut m);
+        m
+    }
+
+    /// [`Self::measure`] into `out`, reusing its buffers (the same draws, the
+    /// same values).
+    pub fn measure_into<R: Rng + ?Sized>(
+        &self,
+        state: &PlantState,
+        noise_scale: f64,
+        rng: &mut R,
+        out: &mut Measurement,
+    ) {
         let motor = &self.vehicle.params.motor;
-        let current: Vec<f64> = state
-            .applied_throttle
-            .iter()
-            .zip(&state.rotor_speed_rad_s)
-            .map(|(&s, &w)| crate::motor::current(motor, s, w))
-            .collect();
-        let truth = TrueSignals {
-            t: state.t(self),
-            euler_rad: rigid_body::euler_angles(&state.body.attitude),
-            body_rates_rad_s: state.body.body_rates_b,
-            position_ned_m: state.body.position_ned,
-            velocity_ned_m_s: state.velocity_ned(),
-            rotor_speed_rad_s: &state.rotor_speed_rad_s,
-            current_a: &current,
-        };
-        sensors::measure(&truth, &self.vehicle.params.sensors, noise_scale, rng)
+        out.t = state.t(self);
+        out.euler_rad = rigid_body::euler_angles(&state.body.attitude);
+        out.body_rates_rad_s = state.body.body_rates_b;
+        out.position_ned_m = state.body.position_ned;
+        out.velocity_ned_m_s = state.velocity_ned();
+        out.rotor_speed_rad_s.clear();
+        out.rotor_speed_rad_s
+            .extend_from_slice(&state.rotor_speed_rad_s);
+        out.current_a.clear();
+        out.current_a.extend(
+            state
+                .applied_throttle
+                .iter()
+                .zip(&state.rotor_speed_rad_s)
+                .map(|(&s, &w)| crate::motor::current(motor, s, w)),
+        );
+        sensors::add_noise(out, &self.vehicle.params.sensors, noise_scale, rng);
     }
 
     /// Finiteness, ground and envelope checks after a step.
@@ -680,6 +695,39 @@ mod tests {
     use super::*;
     use crate::{open_loop::paper_weather, trim, vehicle::VehicleParams};
     use rand::SeedableRng;
+
+    #[test]
+    fn measure_into_a_used_buffer_equals_measure() {
+        // The closed loop keeps one Measurement for a flight: filling a buffer
+        // that holds another instant's values must give what `measure` gives,
+        // from the same RNG state, and leave the RNG in the same state.
+        let plant = Plant::new(
+            Vehicle::new(VehicleParams::default()).unwrap(),
+            PlantConfig::default(),
+        )
+        .unwrap();
+        let hover = trim::hover_trim(&plant, 50.0).unwrap();
+        let env = paper_weather();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut state = plant.initial_state(
+            trim::trimmed_state(50.0, 0.3),
+            &hover.omega_rad_s,
+            &env,
+            &mut rng,
+        );
+        let mut buffer = plant.measure(&state, 1.0, &mut rng.clone());
+        for _ in 0..50 {
+            assert!(plant
+                .step(&mut state, &env, &hover.throttle, &mut rng)
+                .is_flying());
+        }
+        let (mut a, mut b) = (rng.clone(), rng.clone());
+        let fresh = plant.measure(&state, 1.0, &mut a);
+        plant.measure_into(&state, 1.0, &mut b, &mut buffer);
+        assert_eq!(buffer, fresh);
+        assert_eq!(a.gen::<u64>(), b.gen::<u64>());
+        assert_ne!(fresh.current_a, vec![0.0; plant.vehicle.rotor_count()]);
+    }
 
     #[test]
     fn stage_kernel_builds_agree_bit_for_bit() {

@@ -25,6 +25,22 @@ pub struct Measurement {
     pub current_a: Vec<f64>,
 }
 
+impl Measurement {
+    /// All zeros, for `rotor_count` rotors: a buffer for [`add_noise`] and
+    /// `Plant::measure_into` to fill.
+    pub fn zeroed(rotor_count: usize) -> Self {
+        Self {
+            t: 0.0,
+            euler_rad: Vector3::zeros(),
+            body_rates_rad_s: Vector3::zeros(),
+            position_ned_m: Vector3::zeros(),
+            velocity_ned_m_s: Vector3::zeros(),
+            rotor_speed_rad_s: vec![0.0; rotor_count],
+            current_a: vec![0.0; rotor_count],
+        }
+    }
+}
+
 /// The true values a [`Measurement`] is made from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrueSignals<'a> {
@@ -44,8 +60,8 @@ pub struct TrueSignals<'a> {
     pub current_a: &'a [f64],
 }
 
-fn noisy3<R: Rng + ?Sized>(v: Vector3<f64>, sigma: f64, rng: &mut R) -> Vector3<f64> {
-    v + Vector3::from_fn(|_, _| sigma * rng.sample::<f64, _>(StandardNormal))
+fn add_noise3<R: Rng + ?Sized>(v: &mut Vector3<f64>, sigma: f64, rng: &mut R) {
+    *v += Vector3::from_fn(|_, _| sigma * rng.sample::<f64, _>(StandardNormal));
 }
 
 /// Adds independent Gaussian noise of 1σ `noise × scale` to each signal.
@@ -58,29 +74,43 @@ pub fn measure<R: Rng + ?Sized>(
     scale: f64,
     rng: &mut R,
 ) -> Measurement {
-    let att = noise.attitude_deg.to_radians() * scale;
-    let euler_rad = noisy3(truth.euler_rad, att, rng);
-    let body_rates_rad_s = noisy3(truth.body_rates_rad_s, noise.body_rate_rad_s * scale, rng);
-    let position_ned_m = noisy3(truth.position_ned_m, noise.position_m * scale, rng);
-    let velocity_ned_m_s = noisy3(truth.velocity_ned_m_s, noise.velocity_m_s * scale, rng);
-    let rotor_speed_rad_s = truth
-        .rotor_speed_rad_s
-        .iter()
-        .map(|w| w + noise.rotor_speed_rad_s * scale * rng.sample::<f64, _>(StandardNormal))
-        .collect();
-    let current_a = truth
-        .current_a
-        .iter()
-        .map(|i| i + noise.current_a * scale * rng.sample::<f64, _>(StandardNormal))
-        .collect();
-    Measurement {
+    let mut m = Measurement {
         t: truth.t,
-        euler_rad,
-        body_rates_rad_s,
-        position_ned_m,
-        velocity_ned_m_s,
-        rotor_speed_rad_s,
-        current_a,
+        euler_rad: truth.euler_rad,
+        body_rates_rad_s: truth.body_rates_rad_s,
+        position_ned_m: truth.position_ned_m,
+        velocity_ned_m_s: truth.velocity_ned_m_s,
+        rotor_speed_rad_s: truth.rotor_speed_rad_s.to_vec(),
+        current_a: truth.current_a.to_vec(),
+    };
+    add_noise(&mut m, noise, scale, rng);
+    m
+}
+
+/// [`measure`] in place: `m` holds the true values and receives the noisy
+/// ones, with the same draws in the same order (so a caller can keep one
+/// `Measurement` and its buffers for a whole flight).
+pub fn add_noise<R: Rng + ?Sized>(
+    m: &mut Measurement,
+    noise: &SensorNoise,
+    scale: f64,
+    rng: &mut R,
+) {
+    add_noise3(
+        &mut m.euler_rad,
+        noise.attitude_deg.to_radians() * scale,
+        rng,
+    );
+    add_noise3(&mut m.body_rates_rad_s, noise.body_rate_rad_s * scale, rng);
+    add_noise3(&mut m.position_ned_m, noise.position_m * scale, rng);
+    add_noise3(&mut m.velocity_ned_m_s, noise.velocity_m_s * scale, rng);
+    let sigma_w = noise.rotor_speed_rad_s * scale;
+    for w in &mut m.rotor_speed_rad_s {
+        *w += sigma_w * rng.sample::<f64, _>(StandardNormal);
+    }
+    let sigma_i = noise.current_a * scale;
+    for i in &mut m.current_a {
+        *i += sigma_i * rng.sample::<f64, _>(StandardNormal);
     }
 }
 

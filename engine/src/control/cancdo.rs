@@ -309,6 +309,8 @@ pub struct InnerLoop {
 struct Work {
     mu: Vec<f64>,
     e_c: Vector4<f64>,
+    /// tanh(e_c/ε_e), shared by eqs. 35–36 and 39b.
+    tanh_e_c: Vector4<f64>,
     e_dot: Vector4<f64>,
     s_s: Vector4<f64>,
     e_s_dot: Vector4<f64>,
@@ -475,10 +477,9 @@ impl InnerLoop {
                 delta_hat[k] += self.weights[i * 4 + k] * mu; // eq. 26b: Ŵᵀμ
             }
         }
-        // Remark 3.1: tanh in place of sign in eqs. 35–36.
-        let d_hat = self
-            .d_m
-            .component_mul(&Vector4::from_fn(|i, _| (e_c[i] / g.epsilon_e[i]).tanh()));
+        // Remark 3.1: tanh in place of sign in eqs. 35–36 (and 39b, in `advance`).
+        let tanh_e_c = Vector4::from_fn(|i, _| (e_c[i] / g.epsilon_e[i]).tanh());
+        let d_hat = self.d_m.component_mul(&tanh_e_c);
         let f = self.model.f(&x_dot);
         let b = self.model.b(m.euler_rad.x, m.euler_rad.y);
         let k = Vector4::from(g.k);
@@ -486,6 +487,7 @@ impl InnerLoop {
         let rhs = r.x_ddot - f - delta_hat - d_hat - g.lambda * e_dot - k.component_mul(&s);
         let v_c = b.try_inverse().map(|bi| bi * rhs).unwrap_or(self.v_applied);
         self.work.e_c = e_c;
+        self.work.tanh_e_c = tanh_e_c;
         self.work.e_dot = e_dot;
         self.work.s_s = s_s;
         self.work.e_s_dot = e_s_dot;
@@ -538,12 +540,11 @@ impl InnerLoop {
                 *wij += dt * g.gamma * (w.mu[i] * w.e_c[j] - g.sigma_w * w.e_c[j].abs() * *wij);
             }
         }
-        // Eq. 39b: D̂̇_M = k_D(e_c ⊙ tanh(e_c/ε_e) − σ_DM |e_c| ⊙ D̂_M).
+        // Eq. 39b: D̂̇_M = k_D(e_c ⊙ tanh(e_c/ε_e) − σ_DM |e_c| ⊙ D̂_M), with the
+        // tanh `command` formed from the same e_c.
         for j in 0..4 {
             let ec = w.e_c[j];
-            self.d_m[j] += dt
-                * g.k_d
-                * (ec * (ec / g.epsilon_e[j]).tanh() - g.sigma_dm * ec.abs() * self.d_m[j]);
+            self.d_m[j] += dt * g.k_d * (ec * w.tanh_e_c[j] - g.sigma_dm * ec.abs() * self.d_m[j]);
         }
         self.v_network = match g.network_control_input {
             NetworkControlInput::None => self.v_network,

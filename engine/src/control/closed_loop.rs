@@ -183,11 +183,11 @@ impl FlightSetup {
 
         let ticks = (sc.duration_s / inner_dt).round() as u64;
         let mut outcome = StepOutcome::Flying;
+        let mut meas = crate::sensors::Measurement::zeroed(n);
         for k in 0..ticks {
             let t = k as f64 * inner_dt;
-            let meas = self
-                .plant
-                .measure(&state, sc.sensors.noise_scale, &mut sensor_rng);
+            self.plant
+                .measure_into(&state, sc.sensors.noise_scale, &mut sensor_rng, &mut meas);
             let r = self.trajectory.sample(t);
             // Outer loop (eqs. 66–69).
             if k % self.inner_per_outer == 0 {
