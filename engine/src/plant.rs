@@ -733,7 +733,7 @@ mod tests {
     fn stage_kernel_builds_agree_bit_for_bit() {
         // `crate::isa`: the AVX2 build of the stage kernel against the portable
         // one, at every RK4 stage offset, over 4 s of the paper's turbulent
-        // weather, 2 m above the ground (ground effect), with unequal throttles,
+        // weather, 1.5 m above the ground (the hubs in ground effect), with unequal throttles,
         // two faulted rotors (α = 0.4, 0) and two opposite rotors stopped (the
         // non-turning branch).
         if !crate::isa::wide_vectors() {
@@ -745,14 +745,14 @@ mod tests {
             PlantConfig::default(),
         )
         .unwrap();
-        let hover = trim::hover_trim(&plant, 2.0).unwrap();
+        let hover = trim::hover_trim(&plant, 1.5).unwrap();
         let env = paper_weather();
         let n = plant.vehicle.rotor_count();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let mut omega0 = hover.omega_rad_s.clone();
         omega0[5] = 0.0;
         omega0[11] = 0.0;
-        let mut state = plant.initial_state(trim::trimmed_state(2.0, 0.0), &omega0, &env, &mut rng);
+        let mut state = plant.initial_state(trim::trimmed_state(1.5, 0.0), &omega0, &env, &mut rng);
         let mut throttle: Vec<f64> = hover
             .throttle
             .iter()
@@ -764,6 +764,12 @@ mod tests {
         let mut alpha = vec![1.0; n];
         alpha[2] = 0.4;
         alpha[9] = 0.0;
+        let p = &plant.vehicle.params;
+        let hub_altitude = 1.5 + p.geometry.rotor_plane_above_cog_m;
+        assert!(
+            hub_altitude < 4.5 * p.rotor.radius_m,
+            "K_G = 1 at {hub_altitude} m"
+        );
         let mut compared = 0;
         for _ in 0..400 {
             let inputs = StepInputs {

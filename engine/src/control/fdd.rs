@@ -1167,9 +1167,9 @@ mod tests {
     #[test]
     fn update_kernel_builds_agree_bit_for_bit() {
         // `crate::isa`: the AVX2 build of the update kernel against the
-        // portable one, sample by sample, through a healthy phase, a total
-        // failure (the wind-up guard and its flagged rotor) and a partial one,
-        // with attitude rows.
+        // portable one, sample by sample, with attitude rows, through a
+        // healthy phase, a total failure (rotor 5 stops: the wind-up guard and
+        // its exact N_jj) and a partial one.
         if !crate::isa::wide_vectors() {
             eprintln!("this CPU has no AVX2: only the portable build exists here");
             return;
@@ -1185,6 +1185,7 @@ mod tests {
         let mut wide = portable.clone();
         let mut alpha_true = vec![1.0; n];
         let mut x2 = drags.clone();
+        let mut guarded = 0;
         for k in 1..=2500 {
             let t = k as f64 * DT;
             if t > 5.0 {
@@ -1199,6 +1200,11 @@ mod tests {
             bench.set_throttle(t - DT);
             bench.advance(&x2);
             bench.measure(&mut rng, &mut w, &mut i);
+            if t > 5.0 {
+                // Rotor 5 stopped: its motor rows carry no information, so
+                // its N_jj winds up until the guard acts.
+                (w[4], i[4]) = (0.0, 0.0);
+            }
             let target = Vector4::from_fn(|r, _| {
                 (0..n).map(|j| phi_att[(r, j)] * alpha_true[j]).sum::<f64>()
                     + 0.05 * rng.sample::<f64, _>(StandardNormal)
@@ -1216,7 +1222,12 @@ mod tests {
             // SAFETY: `wide_vectors()` checked above.
             unsafe { wide.update_wide(&inputs) };
             assert_eq!(format!("{wide:?}"), format!("{portable:?}"), "sample {k}");
+            guarded += usize::from(!portable.scratch_flagged.is_empty());
         }
+        assert!(
+            guarded > 0,
+            "the wind-up guard's exact N_jj path was never taken"
+        );
         assert!(
             portable.alpha_hat()[4] < 0.2,
             "the failure was not diagnosed"
