@@ -123,6 +123,16 @@ fn stats(a: StatsBenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Which build of the engine's hot kernels this CPU runs (`gauntlet_engine::isa`):
+/// the same results either way, different speed.
+fn kernels() -> &'static str {
+    if gauntlet_engine::isa::wide_vectors() {
+        "avx2"
+    } else {
+        "portable"
+    }
+}
+
 fn flight(a: FlightBenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.repeat >= 1, "--repeat must be at least 1");
     let scenario = crate::scenario_file::load_scenario(&a.scenario)?;
@@ -140,13 +150,14 @@ fn flight(a: FlightBenchArgs) -> anyhow::Result<()> {
     if a.json {
         let out = json!({
             "benchmark": "flight", "scenario": scenario.name, "repeat": a.repeat, "threads": 1,
+            "kernels": kernels(),
             "sim_time_s": sim, "wall_time_s": wall, "real_time_factor_per_core": sim / wall,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         println!(
-            "flight {}, 1 thread: {:.3} s wall per {:.0} s flight, {:.0}× real time per core (median of {})",
-            scenario.name, wall, sim, sim / wall, a.repeat
+            "flight {}, 1 thread, {} kernels: {:.3} s wall per {:.0} s flight, {:.0}× real time per core (median of {})",
+            scenario.name, kernels(), wall, sim, sim / wall, a.repeat
         );
     }
     Ok(())
@@ -178,14 +189,15 @@ fn plant(a: PlantBenchArgs) -> anyhow::Result<()> {
     if a.json {
         let out = json!({
             "benchmark": "plant", "rotors": plant.vehicle.rotor_count(), "dt_s": a.dt,
+            "kernels": kernels(),
             "seconds_per_repeat": a.seconds, "repeat": a.repeat, "threads": 1,
             "real_time_factor_per_core": rtf, "ns_per_step": ns,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         println!(
-            "plant, {} rotors, RK4 dt = {} s, paper wind + turbulence + gusts, 1 thread: {:.0}× real time per core ({:.0} ns per step, median of {})",
-            plant.vehicle.rotor_count(), a.dt, rtf, ns, a.repeat
+            "plant, {} rotors, RK4 dt = {} s, paper wind + turbulence + gusts, 1 thread, {} kernels: {:.0}× real time per core ({:.0} ns per step, median of {})",
+            plant.vehicle.rotor_count(), a.dt, kernels(), rtf, ns, a.repeat
         );
     }
     Ok(())

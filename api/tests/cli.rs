@@ -104,6 +104,12 @@ fn bench_plant_reports_a_real_time_factor() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["rotors"], 18);
     assert!(v["real_time_factor_per_core"].as_f64().unwrap() > 0.0);
+    let expected = if gauntlet_engine::isa::wide_vectors() {
+        "avx2"
+    } else {
+        "portable"
+    };
+    assert_eq!(v["kernels"], expected);
 }
 
 fn paper_file(name: &str) -> String {
