@@ -199,19 +199,20 @@ pub struct FddInputs<'a> {
     pub attitude_rows: Option<AttitudeRows<'a>>,
 }
 
-/// Covariances of one motor's aEKF (symmetric 2×2, upper triangle stored).
-#[derive(Debug, Clone, Copy)]
-struct MotorCov {
+/// Covariances of the motors' aEKFs (symmetric 2×2, upper triangle stored),
+/// one array per entry so the loop over the motors vectorises.
+#[derive(Debug, Clone)]
+struct MotorCovs {
     /// P⁺ (eq. 50g) \[rad²/s², rad/s · N m s², (N m s²)²\].
-    p11: f64,
-    p12: f64,
-    p22: f64,
+    p11: Vec<f64>,
+    p12: Vec<f64>,
+    p22: Vec<f64>,
     /// Q (eq. 50e), per step, same units as P.
-    q11: f64,
-    q12: f64,
-    q22: f64,
+    q11: Vec<f64>,
+    q12: Vec<f64>,
+    q22: Vec<f64>,
     /// R (eq. 50d) \[rad²/s²\].
-    r: f64,
+    r: Vec<f64>,
 }
 
 /// The two-stage FDD of paper §3.3 for N_R rotors.
@@ -235,7 +236,7 @@ pub struct Fdd {
     omega: Vec<f64>,
     /// x̂2⁺_j = α_j d_j \[N m s²\].
     x2: Vec<f64>,
-    cov: Vec<MotorCov>,
+    cov: MotorCovs,
     /// I_m,j(k−1), the input of the next prediction (Algorithm 1 line 9) \[A\].
     current_prev: Vec<f64>,
     /// d̄ \[N m s²\].
@@ -298,21 +299,21 @@ impl Fdd {
         let i_r = motor.rotor_inertia_kg_m2;
         let (k1, k2, k3) = (motor.damping_nm_s / i_r, 1.0 / i_r, motor.kt_nm_per_a / i_r);
         let sq = |x: f64| x * x;
-        let cov = MotorCov {
-            p11: sq(cfg.p0_speed_rad_s),
-            p12: 0.0,
-            p22: sq(cfg.p0_drag_rel * drag_init),
-            q11: sq(cfg.q0_speed_rad_s),
-            q12: 0.0,
-            q22: sq(cfg.q0_drag_rel * drag_init),
-            r: sq(cfg.r0_speed_rad_s),
+        let n = rotor_count;
+        let cov = MotorCovs {
+            p11: vec![sq(cfg.p0_speed_rad_s); n],
+            p12: vec![0.0; n],
+            p22: vec![sq(cfg.p0_drag_rel * drag_init); n],
+            q11: vec![sq(cfg.q0_speed_rad_s); n],
+            q12: vec![0.0; n],
+            q22: vec![sq(cfg.q0_drag_rel * drag_init); n],
+            r: vec![sq(cfg.r0_speed_rad_s); n],
         };
         // Steady-state current of eq. 47 at the initial state: ω̇ = 0.
         let current_prev = omega_init
             .iter()
             .map(|&w| (k1 * w + k2 * drag_init * w * w) / k3)
             .collect();
-        let n = rotor_count;
         let mut y_mat = vec![0.0; n * n];
         for j in 0..n {
             y_mat[j * n + j] = 1.0 / cfg.rls_n0;
@@ -332,7 +333,7 @@ impl Fdd {
             median_floor: MEDIAN_DRAG_FLOOR_REL * drag_init,
             omega: omega_init.to_vec(),
             x2: vec![drag_init; n],
-            cov: vec![cov; n],
+            cov,
             current_prev,
             median_drag: drag_init,
             alpha: vec![1.0; n],
@@ -377,7 +378,7 @@ impl Fdd {
 
     /// √R_j, each aEKF's adapted speed-measurement noise (eq. 50d) \[rad/s\].
     pub fn speed_noise_estimate(&self, rotor: usize) -> f64 {
-        self.cov[rotor].r.sqrt()
+        self.cov.r[rotor].sqrt()
     }
 
     /// One FDD sample (Algorithm 1, lines 7–23).
@@ -433,14 +434,16 @@ impl Fdd {
         }
 
         // ---- Stage 1: one aEKF per motor (Algorithm 1 lines 7–19).
-        for j in 0..n {
-            self.motor_ekf_step(
-                j,
+        with_const_n!(
+            n,
+            motor_ekf_steps(
+                &self.ekf_gains(),
                 inputs.dt_s,
-                inputs.rotor_speed_rad_s[j],
-                inputs.current_a[j],
-            );
-        }
+                inputs.rotor_speed_rad_s,
+                inputs.current_a,
+                &mut self.ekfs()
+            )
+        );
 
         // ---- Algorithm 1 line 20: d̄ = median_j x̂2_j.
         self.median_drag =
@@ -571,73 +574,27 @@ impl Fdd {
         }
     }
 
-    /// Algorithm 1 lines 8–18 for motor `j`.
-    #[inline(always)] // into the update kernel (crate::isa)
-    fn motor_ekf_step(&mut self, j: usize, ts: f64, z: f64, current: f64) {
-        let (k1, k2, k3) = (self.k1, self.k2, self.k3);
-        let lm = self.lambda_m;
-        let w = self.omega[j];
-        let x2 = self.x2[j];
-        let c = self.cov[j];
-
-        // Prediction (line 9): Euler on eq. 47 with I_m(k−1).
-        let f1 = -k1 * w - k2 * x2 * w * w + k3 * self.current_prev[j];
-        let w_pred = w + ts * f1;
-        let x2_pred = x2;
-        // Line 10: P⁻ = F_d P⁺ F_dᵀ + Q(k−1), F_d = I + T_s F_m, F_m of eq. 48 at
-        // x̂⁺(k−1): F_d = [[a11, a12], [0, 1]].
-        let a11 = 1.0 + ts * (-k1 - 2.0 * k2 * x2 * w);
-        let a12 = -ts * k2 * w * w;
-        let r1 = a11 * c.p11 + a12 * c.p12; // (F_d P)₁₁
-        let r2 = a11 * c.p12 + a12 * c.p22; // (F_d P)₁₂
-        let m11 = r1 * a11 + r2 * a12 + c.q11;
-        let m12 = r2 + c.q12;
-        let m22 = c.p22 + c.q22;
-
-        // Correction, H = [1 0] (DESIGN.md §3.7). Gain (50b) with R(k−1).
-        let r_prev = c.r;
-        let s = m11 + r_prev;
-        let kg1 = m11 / s;
-        let kg2 = m12 / s;
-        // Innovation (50a).
-        let d = z - w_pred;
-        // State update (50f).
-        let w_post = w_pred + kg1 * d;
-        let x2_post = x2_pred + kg2 * d;
-        // Joseph form (50g) with the R that computed K (DESIGN.md §3.7):
-        // (I − K H) = [[1 − K₁, 0], [−K₂, 1]].
-        let g = 1.0 - kg1;
-        let p11 = g * g * m11 + r_prev * kg1 * kg1;
-        let p12 = g * (m12 - kg2 * m11) + r_prev * kg1 * kg2;
-        let p22 = m22 - 2.0 * kg2 * m12 + kg2 * kg2 * m11 + r_prev * kg2 * kg2;
-        // Residual (50c) after the update.
-        let eps = z - w_post;
-        // Adaptive R (50d) with H P⁻ Hᵀ = P⁻₁₁; floored so R > 0, and capped (see
-        // `FddConfig::r_ceiling_speed_rad_s`).
-        let r = (lm * r_prev + (1.0 - lm) * (eps * eps + m11)).clamp(self.r_floor, self.r_ceiling);
-        // Adaptive Q (50e): a convex combination of PSD matrices, so PSD; raising
-        // the diagonal to its floor adds a nonnegative diagonal matrix: still PSD.
-        let kd1 = kg1 * d;
-        let kd2 = kg2 * d;
-        let q11 = (lm * c.q11 + (1.0 - lm) * kd1 * kd1).max(self.q11_floor);
-        let q12 = lm * c.q12 + (1.0 - lm) * kd1 * kd2;
-        let q22 = (lm * c.q22 + (1.0 - lm) * kd2 * kd2).max(self.q22_floor);
-
-        if w_post.is_finite() && x2_post.is_finite() && p11.is_finite() && p22.is_finite() {
-            self.omega[j] = w_post;
-            self.x2[j] = x2_post;
-            self.cov[j] = MotorCov {
-                p11,
-                p12,
-                p22,
-                q11,
-                q12,
-                q22,
-                r,
-            };
+    /// The constants of the motors' aEKFs.
+    fn ekf_gains(&self) -> EkfGains {
+        EkfGains {
+            k1: self.k1,
+            k2: self.k2,
+            k3: self.k3,
+            lambda_m: self.lambda_m,
+            q11_floor: self.q11_floor,
+            q22_floor: self.q22_floor,
+            r_floor: self.r_floor,
+            r_ceiling: self.r_ceiling,
         }
-        if current.is_finite() {
-            self.current_prev[j] = current;
+    }
+
+    /// The motors' aEKF states, borrowed together.
+    fn ekfs(&mut self) -> EkfStates<'_> {
+        EkfStates {
+            omega: &mut self.omega,
+            x2: &mut self.x2,
+            current_prev: &mut self.current_prev,
+            cov: &mut self.cov,
         }
     }
 
@@ -672,6 +629,118 @@ impl Fdd {
         self.information_matrix()
             .try_inverse()
             .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN))
+    }
+}
+
+/// The constants of the motors' aEKFs (Algorithm 1, eqs. 47–50).
+struct EkfGains {
+    k1: f64,
+    k2: f64,
+    k3: f64,
+    lambda_m: f64,
+    q11_floor: f64,
+    q22_floor: f64,
+    r_floor: f64,
+    r_ceiling: f64,
+}
+
+/// The motors' aEKF states: x̂ = [ω̂, x̂2], the covariances, I_m(k−1).
+struct EkfStates<'a> {
+    omega: &'a mut [f64],
+    x2: &'a mut [f64],
+    current_prev: &'a mut [f64],
+    cov: &'a mut MotorCovs,
+}
+
+/// Algorithm 1 lines 8–18 for the first `n` motors, with speeds `z` and
+/// currents `current` measured. Branch-free over the motors (a filter whose
+/// update is not finite keeps its state, by a select), so the loop vectorises.
+#[inline(always)] // into the update kernel (crate::isa)
+fn motor_ekf_steps(
+    n: usize,
+    g: &EkfGains,
+    ts: f64,
+    z: &[f64],
+    current: &[f64],
+    s: &mut EkfStates<'_>,
+) {
+    let (k1, k2, k3, lm) = (g.k1, g.k2, g.k3, g.lambda_m);
+    let (z, current) = (&z[..n], &current[..n]);
+    let (omega, x2, current_prev) = (&mut s.omega[..n], &mut s.x2[..n], &mut s.current_prev[..n]);
+    let c = &mut *s.cov;
+    let (p11, p12, p22) = (&mut c.p11[..n], &mut c.p12[..n], &mut c.p22[..n]);
+    let (q11, q12, q22, r) = (
+        &mut c.q11[..n],
+        &mut c.q12[..n],
+        &mut c.q22[..n],
+        &mut c.r[..n],
+    );
+    for j in 0..n {
+        let w = omega[j];
+        let x2_prev = x2[j];
+        // Prediction (line 9): Euler on eq. 47 with I_m(k−1).
+        let f1 = -k1 * w - k2 * x2_prev * w * w + k3 * current_prev[j];
+        let w_pred = w + ts * f1;
+        let x2_pred = x2_prev;
+        // Line 10: P⁻ = F_d P⁺ F_dᵀ + Q(k−1), F_d = I + T_s F_m, F_m of eq. 48 at
+        // x̂⁺(k−1): F_d = [[a11, a12], [0, 1]].
+        let a11 = 1.0 + ts * (-k1 - 2.0 * k2 * x2_prev * w);
+        let a12 = -ts * k2 * w * w;
+        let r1 = a11 * p11[j] + a12 * p12[j]; // (F_d P)₁₁
+        let r2 = a11 * p12[j] + a12 * p22[j]; // (F_d P)₁₂
+        let m11 = r1 * a11 + r2 * a12 + q11[j];
+        let m12 = r2 + q12[j];
+        let m22 = p22[j] + q22[j];
+
+        // Correction, H = [1 0] (DESIGN.md §3.7). Gain (50b) with R(k−1).
+        let r_prev = r[j];
+        let s = m11 + r_prev;
+        let kg1 = m11 / s;
+        let kg2 = m12 / s;
+        // Innovation (50a).
+        let d = z[j] - w_pred;
+        // State update (50f).
+        let w_post = w_pred + kg1 * d;
+        let x2_post = x2_pred + kg2 * d;
+        // Joseph form (50g) with the R that computed K (DESIGN.md §3.7):
+        // (I − K H) = [[1 − K₁, 0], [−K₂, 1]].
+        let gm = 1.0 - kg1;
+        let p11_post = gm * gm * m11 + r_prev * kg1 * kg1;
+        let p12_post = gm * (m12 - kg2 * m11) + r_prev * kg1 * kg2;
+        let p22_post = m22 - 2.0 * kg2 * m12 + kg2 * kg2 * m11 + r_prev * kg2 * kg2;
+        // Residual (50c) after the update.
+        let eps = z[j] - w_post;
+        // Adaptive R (50d) with H P⁻ Hᵀ = P⁻₁₁; floored so R > 0, and capped (see
+        // `FddConfig::r_ceiling_speed_rad_s`).
+        let r_post = (lm * r_prev + (1.0 - lm) * (eps * eps + m11)).clamp(g.r_floor, g.r_ceiling);
+        // Adaptive Q (50e): a convex combination of PSD matrices, so PSD; raising
+        // the diagonal to its floor adds a nonnegative diagonal matrix: still PSD.
+        let kd1 = kg1 * d;
+        let kd2 = kg2 * d;
+        let q11_post = (lm * q11[j] + (1.0 - lm) * kd1 * kd1).max(g.q11_floor);
+        let q12_post = lm * q12[j] + (1.0 - lm) * kd1 * kd2;
+        let q22_post = (lm * q22[j] + (1.0 - lm) * kd2 * kd2).max(g.q22_floor);
+
+        // A filter whose update is not finite keeps its previous state.
+        let ok = w_post.is_finite()
+            && x2_post.is_finite()
+            && p11_post.is_finite()
+            && p22_post.is_finite();
+        let keep = |new: f64, old: f64| if ok { new } else { old };
+        omega[j] = keep(w_post, w);
+        x2[j] = keep(x2_post, x2_prev);
+        p11[j] = keep(p11_post, p11[j]);
+        p12[j] = keep(p12_post, p12[j]);
+        p22[j] = keep(p22_post, p22[j]);
+        q11[j] = keep(q11_post, q11[j]);
+        q12[j] = keep(q12_post, q12[j]);
+        q22[j] = keep(q22_post, q22[j]);
+        r[j] = keep(r_post, r_prev);
+        current_prev[j] = if current[j].is_finite() {
+            current[j]
+        } else {
+            current_prev[j]
+        };
     }
 }
 
