@@ -732,10 +732,10 @@ mod tests {
     #[test]
     fn stage_kernel_builds_agree_bit_for_bit() {
         // `crate::isa`: the AVX2 build of the stage kernel against the portable
-        // one, at every RK4 stage offset, over 4 s of the paper's turbulent
-        // weather, 1.5 m above the ground (the hubs in ground effect), with unequal throttles,
-        // two faulted rotors (α = 0.4, 0) and two opposite rotors stopped (the
-        // non-turning branch).
+        // one, at every RK4 stage offset, over up to 4 s of the paper's
+        // turbulent weather 1.5 m above the ground (the hubs in ground
+        // effect), with unequal throttles, two faulted rotors (α = 0.4, 0)
+        // and two opposite rotors stopped (the non-turning branch).
         if !crate::isa::wide_vectors() {
             eprintln!("this CPU has no AVX2: only the portable build exists here");
             return;
