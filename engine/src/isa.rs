@@ -13,7 +13,8 @@
 //! with its hot callees `#[inline(always)]` too; `f_wide`, which only calls
 //! `f_portable` and is compiled with `#[target_feature(enable = "avx2,fma")]`,
 //! so the whole body is inlined into it and compiled for AVX2; and `f`, which
-//! calls `f_wide` when [`wide_vectors`] and `f_portable` otherwise. Kernels
+//! calls `f_wide` when [`wide_vectors`] and `f_portable` otherwise. The
+//! `kernel!` macro writes the last two from `f`'s signature. Kernels
 //! must not nest: a kernel called inside another would pick again, and the
 //! portable path of the outer one would not be portable throughout.
 //!
@@ -33,3 +34,57 @@ pub fn wide_vectors() -> bool {
         false
     }
 }
+
+/// Defines a kernel's dispatcher `$name` and its AVX2 copy `$wide` around the
+/// method `$portable` (which must be `#[inline(always)]`); see the module doc.
+macro_rules! kernel {
+    (
+        $(#[$attr:meta])*
+        $vis:vis fn $name:ident / $wide:ident => $portable:ident
+        (&mut self $(, $arg:ident : $ty:ty)* $(,)?) $(-> $ret:ty)?
+    ) => {
+        $(#[$attr])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name(&mut self $(, $arg: $ty)*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            if $crate::isa::wide_vectors() {
+                // SAFETY: the CPU has AVX2 and FMA, all the AVX2 copy is compiled for.
+                return unsafe { self.$wide($($arg),*) };
+            }
+            self.$portable($($arg),*)
+        }
+
+        #[doc = concat!("[`Self::", stringify!($portable), "`] compiled for AVX2 (`crate::isa`).")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $wide(&mut self $(, $arg: $ty)*) $(-> $ret)? {
+            self.$portable($($arg),*)
+        }
+    };
+    (
+        $(#[$attr:meta])*
+        $vis:vis fn $name:ident / $wide:ident => $portable:ident
+        (&self $(, $arg:ident : $ty:ty)* $(,)?) $(-> $ret:ty)?
+    ) => {
+        $(#[$attr])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name(&self $(, $arg: $ty)*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            if $crate::isa::wide_vectors() {
+                // SAFETY: the CPU has AVX2 and FMA, all the AVX2 copy is compiled for.
+                return unsafe { self.$wide($($arg),*) };
+            }
+            self.$portable($($arg),*)
+        }
+
+        #[doc = concat!("[`Self::", stringify!($portable), "`] compiled for AVX2 (`crate::isa`).")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $wide(&self $(, $arg: $ty)*) $(-> $ret)? {
+            self.$portable($($arg),*)
+        }
+    };
+}
+pub(crate) use kernel;

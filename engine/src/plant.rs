@@ -395,78 +395,21 @@ impl Plant {
         self.check(state)
     }
 
-    /// One evaluation of the full right-hand side at t0 + `dt`, a kernel of
-    /// [`crate::isa`] (the widest vectors the CPU has, the same bits).
-    #[allow(clippy::too_many_arguments)]
-    fn stage(
-        &self,
-        state: &PlantState,
-        inputs: &StepInputs<'_>,
-        dt: f64,
-        body: &RigidBodyState,
-        rotor_speed: &[f64],
-        alpha: &[f64],
-        lambda: &mut [f64],
-        loads: &mut [RotorLoad],
-        speed_dot: &mut [f64],
-    ) -> RigidBodyRates {
-        #[cfg(target_arch = "x86_64")]
-        if crate::isa::wide_vectors() {
-            // SAFETY: the CPU has AVX2 and FMA, all `stage_wide` is compiled for.
-            return unsafe {
-                self.stage_wide(
-                    state,
-                    inputs,
-                    dt,
-                    body,
-                    rotor_speed,
-                    alpha,
-                    lambda,
-                    loads,
-                    speed_dot,
-                )
-            };
-        }
-        self.stage_portable(
-            state,
-            inputs,
-            dt,
-            body,
-            rotor_speed,
-            alpha,
-            lambda,
-            loads,
-            speed_dot,
-        )
-    }
-
-    /// [`Self::stage_portable`] compiled for AVX2 (`crate::isa`).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn stage_wide(
-        &self,
-        state: &PlantState,
-        inputs: &StepInputs<'_>,
-        dt: f64,
-        body: &RigidBodyState,
-        rotor_speed: &[f64],
-        alpha: &[f64],
-        lambda: &mut [f64],
-        loads: &mut [RotorLoad],
-        speed_dot: &mut [f64],
-    ) -> RigidBodyRates {
-        self.stage_portable(
-            state,
-            inputs,
-            dt,
-            body,
-            rotor_speed,
-            alpha,
-            lambda,
-            loads,
-            speed_dot,
-        )
+    crate::isa::kernel! {
+        /// One evaluation of the full right-hand side at t0 + `dt`, a kernel of
+        /// [`crate::isa`] (the widest vectors the CPU has, the same bits).
+        fn stage / stage_wide => stage_portable(
+            &self,
+            state: &PlantState,
+            inputs: &StepInputs<'_>,
+            dt: f64,
+            body: &RigidBodyState,
+            rotor_speed: &[f64],
+            alpha: &[f64],
+            lambda: &mut [f64],
+            loads: &mut [RotorLoad],
+            speed_dot: &mut [f64],
+        ) -> RigidBodyRates
     }
 
     /// [`Self::stage`] as written, for whichever build inlines it.

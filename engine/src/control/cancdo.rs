@@ -403,22 +403,14 @@ impl InnerLoop {
         &self.model
     }
 
-    /// Eq. 36: the desired virtual control v_c = [F_T, τ_x, τ_y, τ_z]. A
-    /// kernel of [`crate::isa`] (the widest vectors the CPU has, the same bits).
-    pub fn command(&mut self, m: &InnerMeasurement, r: &InnerReference) -> Vector4<f64> {
-        #[cfg(target_arch = "x86_64")]
-        if crate::isa::wide_vectors() {
-            // SAFETY: the CPU has AVX2 and FMA, all `command_wide` is compiled for.
-            return unsafe { self.command_wide(m, r) };
-        }
-        self.command_portable(m, r)
-    }
-
-    /// [`Self::command_portable`] compiled for AVX2 (`crate::isa`).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn command_wide(&mut self, m: &InnerMeasurement, r: &InnerReference) -> Vector4<f64> {
-        self.command_portable(m, r)
+    crate::isa::kernel! {
+        /// Eq. 36: the desired virtual control v_c = [F_T, τ_x, τ_y, τ_z]. A
+        /// kernel of [`crate::isa`] (the widest vectors the CPU has, the same bits).
+        pub fn command / command_wide => command_portable(
+            &mut self,
+            m: &InnerMeasurement,
+            r: &InnerReference,
+        ) -> Vector4<f64>
     }
 
     /// [`Self::command`] as written, for whichever build inlines it.
@@ -499,23 +491,11 @@ impl InnerLoop {
         v_c
     }
 
-    /// Advances the observer, MTE and adaptive laws over `dt` with the virtual
-    /// control `v` actually applied (after allocation limits and the safety
-    /// filter). A kernel of [`crate::isa`].
-    pub fn advance(&mut self, v: &Vector4<f64>, dt: f64) {
-        #[cfg(target_arch = "x86_64")]
-        if crate::isa::wide_vectors() {
-            // SAFETY: the CPU has AVX2 and FMA, all `advance_wide` is compiled for.
-            return unsafe { self.advance_wide(v, dt) };
-        }
-        self.advance_portable(v, dt)
-    }
-
-    /// [`Self::advance_portable`] compiled for AVX2 (`crate::isa`).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn advance_wide(&mut self, v: &Vector4<f64>, dt: f64) {
-        self.advance_portable(v, dt)
+    crate::isa::kernel! {
+        /// Advances the observer, MTE and adaptive laws over `dt` with the virtual
+        /// control `v` actually applied (after allocation limits and the safety
+        /// filter). A kernel of [`crate::isa`].
+        pub fn advance / advance_wide => advance_portable(&mut self, v: &Vector4<f64>, dt: f64)
     }
 
     /// [`Self::advance`] as written, for whichever build inlines it.

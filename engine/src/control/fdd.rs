@@ -381,41 +381,30 @@ impl Fdd {
         self.cov.r[rotor].sqrt()
     }
 
-    /// One FDD sample (Algorithm 1, lines 7–23).
-    ///
-    /// Stage 2 applies the batch RLS (53)–(54) in information form. With
-    /// N̄ = N(k−1)/λ, eq. 54 reads N(k) = N̄ − N̄ M (I + Mᵀ N̄ M)⁻¹ Mᵀ N̄ (pull λ out
-    /// of the inverse), i.e. by the matrix inversion lemma
-    /// N(k)⁻¹ = λ N(k−1)⁻¹ + Σ_i φ_i φ_iᵀ over the rows φ_iᵀ of Φ = Mᵀ; and eq. 53
-    /// gives N(k)⁻¹ α̂(k) = λ N(k−1)⁻¹ α̂(k−1) + Σ_i φ_i ȳ_i, i.e.
-    /// α̂(k) = α̂(k−1) + N(k) Σ_i φ_i (ȳ_i − φ_iᵀ α̂(k−1)). So the filter keeps
-    /// Y = N⁻¹: Y ← λ Y, Y += φ φᵀ per attitude row, Y_jj += c² per motor row
-    /// (c e_jᵀ with c = −k2 d̄ ω̂_j², so one entry), then one solve for the
-    /// step of α̂: Jacobi sweeps when Y is strongly diagonally dominant (in
-    /// flight it is, ρ ≈ 1e-4: 3–4 sweeps to the rounding level, see
-    /// [`Dominance`]), Cholesky otherwise. That is the batch (53)–(54) to
-    /// rounding, instead of the 22 n² of a rank-1 update per row (the FDD was
-    /// 40 % of a flight's instructions). α̂ is clamped to \[0, 1\] after the
-    /// step.
-    ///
-    /// # Panics
-    /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
-    /// `dt_s` is not positive.
-    pub fn update(&mut self, inputs: &FddInputs<'_>) {
-        // A kernel of `crate::isa`: the widest vectors the CPU has, the same bits.
-        #[cfg(target_arch = "x86_64")]
-        if crate::isa::wide_vectors() {
-            // SAFETY: the CPU has AVX2 and FMA, all `update_wide` is compiled for.
-            return unsafe { self.update_wide(inputs) };
-        }
-        self.update_portable(inputs)
-    }
-
-    /// [`Self::update_portable`] compiled for AVX2 (`crate::isa`).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn update_wide(&mut self, inputs: &FddInputs<'_>) {
-        self.update_portable(inputs)
+    crate::isa::kernel! {
+        /// One FDD sample (Algorithm 1, lines 7–23).
+        ///
+        /// Stage 2 applies the batch RLS (53)–(54) in information form. With
+        /// N̄ = N(k−1)/λ, eq. 54 reads N(k) = N̄ − N̄ M (I + Mᵀ N̄ M)⁻¹ Mᵀ N̄ (pull λ out
+        /// of the inverse), i.e. by the matrix inversion lemma
+        /// N(k)⁻¹ = λ N(k−1)⁻¹ + Σ_i φ_i φ_iᵀ over the rows φ_iᵀ of Φ = Mᵀ; and eq. 53
+        /// gives N(k)⁻¹ α̂(k) = λ N(k−1)⁻¹ α̂(k−1) + Σ_i φ_i ȳ_i, i.e.
+        /// α̂(k) = α̂(k−1) + N(k) Σ_i φ_i (ȳ_i − φ_iᵀ α̂(k−1)). So the filter keeps
+        /// Y = N⁻¹: Y ← λ Y, Y += φ φᵀ per attitude row, Y_jj += c² per motor row
+        /// (c e_jᵀ with c = −k2 d̄ ω̂_j², so one entry), then one solve for the
+        /// step of α̂: Jacobi sweeps when Y is strongly diagonally dominant (in
+        /// flight it is, ρ ≈ 1e-4: 3–4 sweeps to the rounding level, see
+        /// [`Dominance`]), Cholesky otherwise. That is the batch (53)–(54) to
+        /// rounding, instead of the 22 n² of a rank-1 update per row (the FDD was
+        /// 40 % of a flight's instructions). α̂ is clamped to \[0, 1\] after the
+        /// step.
+        ///
+        /// # Panics
+        /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
+        /// `dt_s` is not positive.
+        ///
+        /// A kernel of `crate::isa`: the widest vectors the CPU has, the same bits.
+        pub fn update / update_wide => update_portable(&mut self, inputs: &FddInputs<'_>)
     }
 
     /// [`Self::update`] as written, for whichever build inlines it.
