@@ -2,7 +2,7 @@
 //! them, with bit-identical results.
 //!
 //! The portable x86-64 build vectorises with 2-wide SSE2. The same code
-//! compiled for AVX2 (every x86 server CPU since 2013) flies an S3 flight
+//! compiled for AVX2 (Intel since 2013, AMD since 2015) flies an S3 flight
 //! faster (README, Speed). Rust never contracts `a * b + c` into a fused
 //! multiply-add nor reorders floating-point operations, so both builds
 //! perform the same IEEE operations in the same order and return the same
