@@ -37,53 +37,45 @@ pub fn wide_vectors() -> bool {
 
 /// Defines a kernel's dispatcher `$name` and its AVX2 copy `$wide` around the
 /// method `$portable` (which must be `#[inline(always)]`); see the module doc.
+/// The receiver is `&self` or `&mut self`.
 macro_rules! kernel {
     (
         $(#[$attr:meta])*
         $vis:vis fn $name:ident / $wide:ident => $portable:ident
         (&mut self $(, $arg:ident : $ty:ty)* $(,)?) $(-> $ret:ty)?
     ) => {
-        $(#[$attr])*
-        #[allow(clippy::too_many_arguments)]
-        $vis fn $name(&mut self $(, $arg: $ty)*) $(-> $ret)? {
-            #[cfg(target_arch = "x86_64")]
-            if $crate::isa::wide_vectors() {
-                // SAFETY: the CPU has AVX2 and FMA, all the AVX2 copy is compiled for.
-                return unsafe { self.$wide($($arg),*) };
-            }
-            self.$portable($($arg),*)
-        }
-
-        #[doc = concat!("[`Self::", stringify!($portable), "`] compiled for AVX2 (`crate::isa`).")]
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2,fma")]
-        #[allow(clippy::too_many_arguments)]
-        unsafe fn $wide(&mut self $(, $arg: $ty)*) $(-> $ret)? {
-            self.$portable($($arg),*)
-        }
+        $crate::isa::kernel!(@emit [$(#[$attr])*] $vis $name $wide $portable
+            [&mut self] self [$($arg: $ty),*] [$($ret)?]);
     };
     (
         $(#[$attr:meta])*
         $vis:vis fn $name:ident / $wide:ident => $portable:ident
         (&self $(, $arg:ident : $ty:ty)* $(,)?) $(-> $ret:ty)?
     ) => {
-        $(#[$attr])*
+        $crate::isa::kernel!(@emit [$(#[$attr])*] $vis $name $wide $portable
+            [&self] self [$($arg: $ty),*] [$($ret)?]);
+    };
+    // `$this` is the `self` of the receiver above, so the bodies may use it
+    // (`self` is hygienic: one written here would not name that parameter).
+    (@emit [$($attr:tt)*] $vis:vis $name:ident $wide:ident $portable:ident
+        [$($recv:tt)*] $this:ident [$($arg:ident : $ty:ty),*] [$($ret:ty)?]) => {
+        $($attr)*
         #[allow(clippy::too_many_arguments)]
-        $vis fn $name(&self $(, $arg: $ty)*) $(-> $ret)? {
+        $vis fn $name($($recv)* $(, $arg: $ty)*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             if $crate::isa::wide_vectors() {
                 // SAFETY: the CPU has AVX2 and FMA, all the AVX2 copy is compiled for.
-                return unsafe { self.$wide($($arg),*) };
+                return unsafe { $this.$wide($($arg),*) };
             }
-            self.$portable($($arg),*)
+            $this.$portable($($arg),*)
         }
 
         #[doc = concat!("[`Self::", stringify!($portable), "`] compiled for AVX2 (`crate::isa`).")]
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $wide(&self $(, $arg: $ty)*) $(-> $ret)? {
-            self.$portable($($arg),*)
+        unsafe fn $wide($($recv)* $(, $arg: $ty)*) $(-> $ret)? {
+            $this.$portable($($arg),*)
         }
     };
 }

@@ -218,17 +218,9 @@ struct MotorCovs {
 /// The two-stage FDD of paper §3.3 for N_R rotors.
 #[derive(Debug, Clone)]
 pub struct Fdd {
-    /// k1 = B_m/I_R \[1/s\], k2 = 1/I_R \[1/(kg m²)\], k3 = K_t/I_R \[rad/(s² A)\] (eq. 47).
-    k1: f64,
-    k2: f64,
-    k3: f64,
-    lambda_m: f64,
+    /// The aEKFs' constants (k1, k2, k3 of eq. 47, λ_m, the floors).
+    ekf: EkfGains,
     lambda_f: f64,
-    /// Floors (squared, absolute units) on Q₁₁, Q₂₂ and R.
-    q11_floor: f64,
-    q22_floor: f64,
-    r_floor: f64,
-    r_ceiling: f64,
     rls_n0: f64,
     rls_n_max: f64,
     median_floor: f64,
@@ -319,15 +311,17 @@ impl Fdd {
             y_mat[j * n + j] = 1.0 / cfg.rls_n0;
         }
         Ok(Self {
-            k1,
-            k2,
-            k3,
-            lambda_m: cfg.lambda_m,
+            ekf: EkfGains {
+                k1,
+                k2,
+                k3,
+                lambda_m: cfg.lambda_m,
+                q11_floor: sq(cfg.q_floor_speed_rad_s),
+                q22_floor: sq(cfg.q_floor_drag_rel * drag_init),
+                r_floor: sq(cfg.r_floor_speed_rad_s),
+                r_ceiling: sq(cfg.r_ceiling_speed_rad_s),
+            },
             lambda_f: cfg.lambda_f,
-            q11_floor: sq(cfg.q_floor_speed_rad_s),
-            q22_floor: sq(cfg.q_floor_drag_rel * drag_init),
-            r_floor: sq(cfg.r_floor_speed_rad_s),
-            r_ceiling: sq(cfg.r_ceiling_speed_rad_s),
             rls_n0: cfg.rls_n0,
             rls_n_max: cfg.rls_n_max,
             median_floor: MEDIAN_DRAG_FLOOR_REL * drag_init,
@@ -426,11 +420,16 @@ impl Fdd {
         with_const_n!(
             n,
             motor_ekf_steps(
-                &self.ekf_gains(),
+                &self.ekf,
                 inputs.dt_s,
                 inputs.rotor_speed_rad_s,
                 inputs.current_a,
-                &mut self.ekfs()
+                &mut EkfStates {
+                    omega: &mut self.omega,
+                    x2: &mut self.x2,
+                    current_prev: &mut self.current_prev,
+                    cov: &mut self.cov,
+                }
             )
         );
 
@@ -472,8 +471,8 @@ impl Fdd {
             // A difference of successive posteriors would add K₁ d/T_s, noise of
             // several rad/s² (≈ a few % of the drag term k2 d ω² ≈ 300 rad/s²)
             // whose drag information the aEKF has already folded into x̂2.
-            let c = -self.k2 * d_bar * w * w;
-            let y = -self.k2 * self.x2[j] * w * w;
+            let c = -self.ekf.k2 * d_bar * w * w;
+            let y = -self.ekf.k2 * self.x2[j] * w * w;
             if c != 0.0 && c.is_finite() && y.is_finite() {
                 self.y_mat[j * n + j] += c * c;
                 self.scratch_g[j] += c * (y - c * self.alpha[j]);
@@ -563,30 +562,6 @@ impl Fdd {
         }
     }
 
-    /// The constants of the motors' aEKFs.
-    fn ekf_gains(&self) -> EkfGains {
-        EkfGains {
-            k1: self.k1,
-            k2: self.k2,
-            k3: self.k3,
-            lambda_m: self.lambda_m,
-            q11_floor: self.q11_floor,
-            q22_floor: self.q22_floor,
-            r_floor: self.r_floor,
-            r_ceiling: self.r_ceiling,
-        }
-    }
-
-    /// The motors' aEKF states, borrowed together.
-    fn ekfs(&mut self) -> EkfStates<'_> {
-        EkfStates {
-            omega: &mut self.omega,
-            x2: &mut self.x2,
-            current_prev: &mut self.current_prev,
-            cov: &mut self.cov,
-        }
-    }
-
     /// Wind-up guard on N: a diagonal entry above `rls_n_max` is brought back to
     /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
     /// symmetric positive definite and only touches that rotor's row and column;
@@ -621,7 +596,10 @@ impl Fdd {
     }
 }
 
-/// The constants of the motors' aEKFs (Algorithm 1, eqs. 47–50).
+/// The constants of the motors' aEKFs (Algorithm 1, eqs. 47–50): k1 = B_m/I_R
+/// \[1/s\], k2 = 1/I_R \[1/(kg m²)\], k3 = K_t/I_R \[rad/(s² A)\], λ_m, and the
+/// floors (squared, absolute units) on Q₁₁, Q₂₂ and R and the ceiling on R.
+#[derive(Debug, Clone)]
 struct EkfGains {
     k1: f64,
     k2: f64,
