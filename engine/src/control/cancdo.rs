@@ -282,8 +282,10 @@ pub struct InnerLoop {
     model: NominalModel,
     /// Inputs in ξ: 13 with v, 9 without.
     input_dim: usize,
-    /// RBF centres, row-major N_n × `input_dim` (ELM: drawn once, fixed).
-    centers: Vec<f64>,
+    /// RBF centres (ELM: drawn once, fixed), stored input-major:
+    /// `input_dim` rows of N_n, so eq. 27's distances run for all neurons
+    /// side by side (vectorised), each neuron's sum in input order.
+    centers_by_input: Vec<f64>,
     /// 1/(2σ_i²) per neuron.
     inv_two_sigma2: Vec<f64>,
     /// Ŵ, row-major N_n × 4 (eq. 26b), starts at zero (§4).
@@ -347,7 +349,13 @@ impl InnerLoop {
             NetworkControlInput::None => NN_STATE_INPUTS,
             NetworkControlInput::MotorLag | NetworkControlInput::Raw => NN_INPUTS,
         };
-        let centers = (0..n * input_dim).map(|_| rng.gen_range(-c..=c)).collect();
+        // Drawn neuron by neuron (centre i is draws i·d … i·d + d − 1), stored
+        // input-major.
+        let centers: Vec<f64> = (0..n * input_dim).map(|_| rng.gen_range(-c..=c)).collect();
+        let centers_by_input = (0..input_dim)
+            .flat_map(|k| (0..n).map(move |i| (i, k)))
+            .map(|(i, k)| centers[i * input_dim + k])
+            .collect();
         let [lo, hi] = gains.width_range;
         let inv_two_sigma2 = (0..n)
             .map(|_| {
@@ -380,7 +388,7 @@ impl InnerLoop {
             gains: gains.clone(),
             model,
             input_dim,
-            centers,
+            centers_by_input,
             inv_two_sigma2,
             weights: vec![0.0; n * 4],
             d_m: Vector4::zeros(),
@@ -454,19 +462,30 @@ impl InnerLoop {
         ];
         let mut xi = [0.0; NN_INPUTS];
         self.zscore.push_and_normalise(&raw, &mut xi);
+        // Eq. 27's squared distances ‖ξ − c_i‖², into `mu`: input by input
+        // across the neurons (each neuron's sum in input order).
+        let n = g.neurons;
+        let mu = &mut self.work.mu[..n];
+        let (first, rest) = self.centers_by_input.split_at(n);
+        for (m, &c) in mu.iter_mut().zip(first) {
+            let t = xi[0] - c;
+            *m = t * t;
+        }
+        for (row, &x) in rest.chunks_exact(n).zip(&xi[1..self.input_dim]) {
+            for (m, &c) in mu.iter_mut().zip(row) {
+                let t = x - c;
+                *m += t * t;
+            }
+        }
         let mut delta_hat = Vector4::zeros();
-        for i in 0..g.neurons {
-            let d = self.input_dim;
-            let c = &self.centers[i * d..(i + 1) * d];
-            let d2: f64 = c
-                .iter()
-                .zip(&xi)
-                .map(|(ci, xj)| (xj - ci) * (xj - ci))
-                .sum();
-            let mu = (-d2 * self.inv_two_sigma2[i]).exp();
-            self.work.mu[i] = mu;
+        for ((m, &inv), w) in mu
+            .iter_mut()
+            .zip(&self.inv_two_sigma2)
+            .zip(self.weights.chunks_exact(4))
+        {
+            *m = (-*m * inv).exp();
             for k in 0..4 {
-                delta_hat[k] += self.weights[i * 4 + k] * mu; // eq. 26b: Ŵᵀμ
+                delta_hat[k] += w[k] * *m; // eq. 26b: Ŵᵀμ
             }
         }
         // Remark 3.1: tanh in place of sign in eqs. 35–36 (and 39b, in `advance`).
@@ -514,10 +533,11 @@ impl InnerLoop {
         self.x_hat += dt * self.x_hat_dot;
         self.x_hat[2] = wrap_angle(self.x_hat[2]);
         // Eq. 39a: Ŵ̇ = Γ(μ e_cᵀ − σ_W |e_c|ᵀ ⊙ Ŵ), column j scaled by |e_c,j|.
-        for i in 0..g.neurons {
+        let rate = dt * g.gamma;
+        let leak = w.e_c.map(|e| g.sigma_w * e.abs());
+        for (row, &mu) in self.weights.chunks_exact_mut(4).zip(&w.mu) {
             for j in 0..4 {
-                let wij = &mut self.weights[i * 4 + j];
-                *wij += dt * g.gamma * (w.mu[i] * w.e_c[j] - g.sigma_w * w.e_c[j].abs() * *wij);
+                row[j] += rate * (mu * w.e_c[j] - leak[j] * row[j]);
             }
         }
         // Eq. 39b: D̂̇_M = k_D(e_c ⊙ tanh(e_c/ε_e) − σ_DM |e_c| ⊙ D̂_M), with the
