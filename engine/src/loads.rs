@@ -110,92 +110,135 @@ pub fn airframe_loads(
     let mut moment = Vector3::zeros();
     let mut momentum_z = 0.0;
     let mut momentum_z_dot = 0.0;
-    // Rotors go in chunks, each in passes: airspeeds and inflow inputs, the
-    // inflow solves of all the chunk's turning rotors together
-    // (`solve_inflow_lanes`, vectorised), the rotor loads, their force and
-    // moment sums, the motor equations, the rotor momentum sums. Passes
-    // without a dependency from one rotor to the next let the CPU (or the
-    // compiler) work on several rotors at once; the sums keep rotor order.
+    // Rotors go in chunks, each in passes over structure-of-arrays lanes, all
+    // branch-free (selects), so the compiler vectorises them: airspeeds and
+    // inflow inputs, the inflow solves (`solve_inflow_lanes`), the rotor
+    // loads, the motor equations; then the force, moment and rotor momentum
+    // sums in rotor order. A rotor below its minimum speed makes no load but
+    // its rods' drag; its lane solves a dummy hover inflow (λ_c = μ = 0 from
+    // the static λ_i, one Newton step) whose result is discarded.
     const CHUNK: usize = 24;
     let n = vehicle.rotors.len();
+    let hubs = &vehicle.hubs;
+    let (min_speed, dff, dtf, lambda_hover) = (
+        p.rotor.min_speed_rad_s,
+        vehicle.disc_force_factor,
+        vehicle.disc_torque_factor,
+        vehicle.lambda_i_hover,
+    );
+    // Local copies: the lane loops' stores cannot then alias the parameters
+    // they read, which is what lets the compiler vectorise them.
+    let (rotor_p, motor_p) = (p.rotor.clone(), p.motor.clone());
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
-        let mut v_r = [Vector3::zeros(); CHUNK];
+        let m = end - start;
+        let (px, py, pz) = (
+            &hubs.x[start..end],
+            &hubs.y[start..end],
+            &hubs.z[start..end],
+        );
+        let omega = &rotor_speed[start..end];
+        let alpha = &inputs.alpha[start..end];
+        let guess = &mut lambda_guess[start..end];
+        let mut vrx = [0.0; CHUNK];
+        let mut vry = [0.0; CHUNK];
+        let mut vrz = [0.0; CHUNK];
         let mut v_h = [0.0; CHUNK];
-        // The turning rotors, compacted: rotor index, λ_c, μ, λ_i.
-        let mut turning = [0usize; CHUNK];
+        let mut turning = [false; CHUNK];
         let mut lc = [0.0; CHUNK];
         let mut mu = [0.0; CHUNK];
         let mut li = [0.0; CHUNK];
-        let mut count = 0;
-        for j in start..end {
-            let k = j - start;
-            // Eq. 7: airspeed of rotor j, body axes.
-            v_r[k] = v_air_b + w.cross(&vehicle.rotors[j].position_b);
-            let omega = rotor_speed[j];
-            if omega >= p.rotor.min_speed_rad_s && omega > 0.0 {
-                let tip = omega * radius;
-                v_h[k] = (v_r[k].x * v_r[k].x + v_r[k].y * v_r[k].y).sqrt();
-                turning[count] = j;
-                lc[count] = -v_r[k].z / tip; // eq. 18a in NED (DESIGN.md §3.2)
-                mu[count] = v_h[k] / tip; // eq. 18d
-                li[count] = lambda_guess[j];
-                count += 1;
-            }
+        // Every lane array sliced to the chunk's m rotors, so the loops carry
+        // no bounds checks and vectorise.
+        let (vrx, vry, vrz, v_h) = (&mut vrx[..m], &mut vry[..m], &mut vrz[..m], &mut v_h[..m]);
+        let (turning, lc, mu, li) = (&mut turning[..m], &mut lc[..m], &mut mu[..m], &mut li[..m]);
+        for k in 0..m {
+            // Eq. 7: airspeed of rotor k, body axes (v_air + ω × s_R).
+            let (x, y, z) = (px[k], py[k], pz[k]);
+            vrx[k] = v_air_b.x + (w.y * z - w.z * y);
+            vry[k] = v_air_b.y + (w.z * x - w.x * z);
+            vrz[k] = v_air_b.z + (w.x * y - w.y * x);
+            let on = omega[k] >= min_speed && omega[k] > 0.0;
+            let tip = omega[k] * radius;
+            v_h[k] = (vrx[k] * vrx[k] + vry[k] * vry[k]).sqrt();
+            turning[k] = on;
+            lc[k] = if on { -vrz[k] / tip } else { 0.0 }; // eq. 18a in NED (DESIGN.md §3.2)
+            mu[k] = if on { v_h[k] / tip } else { 0.0 }; // eq. 18d
+            li[k] = if on { guess[k] } else { lambda_hover };
         }
-        rotor::solve_inflow_lanes(&p.rotor, &lc[..count], &mu[..count], &mut li[..count]);
-        let mut next_turning = 0;
-        for j in start..end {
-            let k = j - start;
-            let geo = &vehicle.rotors[j];
-            let omega = rotor_speed[j];
-            let alpha = inputs.alpha[j];
-            let v_r = v_r[k];
-            let mut load = RotorLoad::default();
-            if next_turning < count && turning[next_turning] == j {
-                let (lambda_c, mu_j, lambda_i) =
-                    (lc[next_turning], mu[next_turning], li[next_turning]);
-                next_turning += 1;
-                let tip = omega * radius;
-                let v_h = v_h[k];
-                lambda_guess[j] = lambda_i;
-                let c = rotor::coefficients(
-                    &p.rotor,
-                    &Inflow {
-                        lambda_c,
-                        lambda_i,
-                        mu: mu_j,
-                    },
-                );
-                let w2 = omega * omega;
-                let k_g = if opt.ground_effect {
-                    let hub_altitude = altitude - r_row3.dot(&geo.position_b);
-                    rotor::ground_effect_factor(radius, hub_altitude)
-                } else {
-                    1.0
-                };
-                load.thrust_n = alpha * k_g * vehicle.disc_force_factor * c.cf * w2; // eqs. 16a, 20, 72a
-                load.torque_nm = alpha * vehicle.disc_torque_factor * c.ctau * w2; // eqs. 16c, 72b
-                if opt.h_forces && v_h > 1e-9 {
-                    // Eq. 16b, opposing the in-plane airspeed (DESIGN.md §3.12), eq. 72c.
-                    let h = alpha * vehicle.disc_force_factor * c.ch * w2;
-                    load.h_force_b = [-h * v_r.x / v_h, -h * v_r.y / v_h];
-                }
-                load.lambda_i = lambda_i;
-                load.induced_velocity_m_s = lambda_i * tip;
-            }
-            if opt.rod_drag {
-                // Eq. 9: 3·½ρ C_D,rod S_rod x|x|, x = −w_R + v_i (DESIGN.md §3.2). A
-                // rotor at effectiveness α makes α of its thrust, so by momentum
-                // theory its slipstream is √α of v_i (our reading; eq. 72 is silent).
-                let slipstream = if alpha == 1.0 { 1.0 } else { alpha.sqrt() };
-                let x = -v_r.z + slipstream * load.induced_velocity_m_s;
-                load.rod_force_n = rod_factor * x * x.abs();
-            }
-            rotors[j] = load;
+        rotor::solve_inflow_lanes(&rotor_p, lc, mu, li);
+        for ((g, &l), &on) in guess.iter_mut().zip(li.iter()).zip(turning.iter()) {
+            *g = if on { l } else { *g };
         }
-        // The sums over rotors, a pass of their own so the rotors above carry
-        // no dependency from one to the next.
+        let mut thrust = [0.0; CHUNK];
+        let mut torque = [0.0; CHUNK];
+        let mut h_x = [0.0; CHUNK];
+        let mut h_y = [0.0; CHUNK];
+        let mut rod = [0.0; CHUNK];
+        let mut induced = [0.0; CHUNK];
+        let (thrust, torque, h_x, h_y) = (
+            &mut thrust[..m],
+            &mut torque[..m],
+            &mut h_x[..m],
+            &mut h_y[..m],
+        );
+        let (rod, induced) = (&mut rod[..m], &mut induced[..m]);
+        for k in 0..m {
+            let on = turning[k];
+            let (om, a) = (omega[k], alpha[k]);
+            let c = rotor::coefficients(
+                &rotor_p,
+                &Inflow {
+                    lambda_c: lc[k],
+                    lambda_i: li[k],
+                    mu: mu[k],
+                },
+            );
+            let w2 = om * om;
+            let k_g = if opt.ground_effect {
+                // Hub altitude = CoG altitude − (R_LB s_R)_z.
+                let hub = r_row3.x * px[k] + r_row3.y * py[k] + r_row3.z * pz[k];
+                rotor::ground_effect_factor(radius, altitude - hub)
+            } else {
+                1.0
+            };
+            // Eqs. 16a, 20, 72a.
+            thrust[k] = if on { a * k_g * dff * c.cf * w2 } else { 0.0 };
+            // Eqs. 16c, 72b.
+            torque[k] = if on { a * dtf * c.ctau * w2 } else { 0.0 };
+            // Eq. 16b, opposing the in-plane airspeed (DESIGN.md §3.12), eq. 72c.
+            let h = a * dff * c.ch * w2;
+            let h_on = on && opt.h_forces && v_h[k] > 1e-9;
+            h_x[k] = if h_on { -h * vrx[k] / v_h[k] } else { 0.0 };
+            h_y[k] = if h_on { -h * vry[k] / v_h[k] } else { 0.0 };
+            li[k] = if on { li[k] } else { 0.0 };
+            induced[k] = if on { li[k] * (om * radius) } else { 0.0 };
+            // Eq. 9: 3·½ρ C_D,rod S_rod x|x|, x = −w_R + v_i (DESIGN.md §3.2). A
+            // rotor at effectiveness α makes α of its thrust, so by momentum
+            // theory its slipstream is √α of v_i (our reading; eq. 72 is silent).
+            let slipstream = if a == 1.0 { 1.0 } else { a.sqrt() };
+            let x = -vrz[k] + slipstream * induced[k];
+            rod[k] = if opt.rod_drag {
+                rod_factor * x * x.abs()
+            } else {
+                0.0
+            };
+        }
+        // Eqs. 21–23: the motor sees the drag torque the propeller actually makes.
+        for (k, load) in rotors[start..end].iter_mut().enumerate() {
+            let current_a = motor::current(&motor_p, inputs.throttle[start + k], omega[k]);
+            *load = RotorLoad {
+                thrust_n: thrust[k],
+                torque_nm: torque[k],
+                h_force_b: [h_x[k], h_y[k]],
+                rod_force_n: rod[k],
+                lambda_i: li[k],
+                induced_velocity_m_s: induced[k],
+                current_a,
+                omega_dot: motor::omega_dot(&motor_p, current_a, omega[k], torque[k]),
+            };
+        }
+        // The sums over rotors, in rotor order.
         for (load, geo) in rotors[start..end].iter().zip(&vehicle.rotors[start..end]) {
             // Eq. 12 (thrust up, −z_B) plus the rods' download under the same hub.
             let f_rotor = Vector3::new(
@@ -208,21 +251,11 @@ pub fn airframe_loads(
             moment += geo.position_b.cross(&f_rotor);
             moment.z -= geo.spin * load.torque_nm;
         }
-        // Eqs. 21–23, a pass of their own (no branches, so it vectorises): the
-        // motor sees the drag torque the propeller actually makes.
-        for ((load, &throttle), &omega) in rotors[start..end]
-            .iter_mut()
-            .zip(&inputs.throttle[start..end])
-            .zip(&rotor_speed[start..end])
-        {
-            load.current_a = motor::current(&p.motor, throttle, omega);
-            load.omega_dot = motor::omega_dot(&p.motor, load.current_a, omega, load.torque_nm);
-        }
         if opt.rotor_gyroscopics {
             for ((load, geo), &omega) in rotors[start..end]
                 .iter()
                 .zip(&vehicle.rotors[start..end])
-                .zip(&rotor_speed[start..end])
+                .zip(omega)
             {
                 momentum_z += p.motor.rotor_inertia_kg_m2 * geo.spin * omega;
                 momentum_z_dot += p.motor.rotor_inertia_kg_m2 * geo.spin * load.omega_dot;
@@ -246,5 +279,92 @@ pub fn airframe_loads(
         moment_b: moment,
         rotor_momentum_z: momentum_z,
         rotor_momentum_z_dot: momentum_z_dot,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::VehicleParams;
+    use nalgebra::UnitQuaternion;
+
+    /// A rotor below its minimum speed makes no rotor load, only its rods'
+    /// drag, keeps its inflow warm start, and leaves the other rotors' loads
+    /// exactly as they are with it turning: the lanes are independent.
+    #[test]
+    fn a_stopped_rotor_makes_only_rod_drag_and_leaves_the_others_alone() {
+        let vehicle = Vehicle::new(VehicleParams::default()).unwrap();
+        let n = vehicle.rotor_count();
+        let state = RigidBodyState {
+            position_ned: Vector3::new(0.0, 0.0, -50.0),
+            velocity_b: Vector3::new(4.0, -1.0, 0.5),
+            attitude: UnitQuaternion::from_euler_angles(0.05, -0.03, 0.4),
+            body_rates_b: Vector3::new(0.02, -0.01, 0.03),
+        };
+        let throttle = vec![0.6; n];
+        let alpha = vec![1.0; n];
+        let inputs = LoadInputs {
+            air_velocity_ned: Vector3::new(2.0, 1.0, 0.0),
+            throttle: &throttle,
+            alpha: &alpha,
+            disturbance_b: Vector3::zeros(),
+            options: ModelOptions::default(),
+        };
+        let turning = vec![200.0; n];
+        let mut stopped = turning.clone();
+        let j = 4;
+        stopped[j] = 0.5 * vehicle.params.rotor.min_speed_rad_s;
+        let solve = |speeds: &[f64]| {
+            let mut guess = vec![0.07; n];
+            let mut rotors = vec![RotorLoad::default(); n];
+            airframe_loads(&vehicle, &state, speeds, &inputs, &mut guess, &mut rotors);
+            (guess, rotors)
+        };
+        let (guess_all, all) = solve(&turning);
+        let (guess, some) = solve(&stopped);
+        for k in (0..n).filter(|&k| k != j) {
+            let (a, b) = (all[k], some[k]);
+            assert_eq!(
+                (
+                    a.thrust_n,
+                    a.torque_nm,
+                    a.h_force_b,
+                    a.rod_force_n,
+                    a.lambda_i
+                ),
+                (
+                    b.thrust_n,
+                    b.torque_nm,
+                    b.h_force_b,
+                    b.rod_force_n,
+                    b.lambda_i
+                ),
+                "rotor {k}"
+            );
+            assert_eq!(guess[k], guess_all[k]);
+        }
+        let s = some[j];
+        assert_eq!(
+            (
+                s.thrust_n,
+                s.torque_nm,
+                s.h_force_b,
+                s.lambda_i,
+                s.induced_velocity_m_s
+            ),
+            (0.0, 0.0, [0.0, 0.0], 0.0, 0.0)
+        );
+        assert_eq!(guess[j], 0.07, "a stopped rotor keeps its warm start");
+        // Eq. 9 by hand: x = −w_R with no slipstream; w_R from eq. 7.
+        let p = &vehicle.params;
+        let r_lb = state.attitude.to_rotation_matrix();
+        let v_air_b = state.velocity_b - r_lb.inverse_transform_vector(&inputs.air_velocity_ned);
+        let w_r = (v_air_b + state.body_rates_b.cross(&vehicle.rotors[j].position_b)).z;
+        let rod = 3.0 * 0.5 * p.air_density_kg_m3 * 1.2 * 0.027 * (-w_r) * w_r.abs();
+        assert!(
+            (s.rod_force_n - rod).abs() <= 1e-12 * rod.abs(),
+            "{} vs {rod}",
+            s.rod_force_n
+        );
     }
 }

@@ -216,13 +216,16 @@ pub fn static_inflow(p: &RotorParams) -> f64 {
 /// tends to 0.9926 far from the ground (DESIGN.md §3.11). Below or at the
 /// surface the height is floored at R/4 so the factor stays finite.
 pub fn ground_effect_factor(radius_m: f64, height_m: f64) -> f64 {
-    // K_G ≥ 1 only while (2R/h)² ≥ 0.0074/0.03794, i.e. h ≤ 4.5287 R: skip the rest above.
-    if height_m > 4.53 * radius_m {
-        return 1.0;
-    }
     let h = height_m.max(0.25 * radius_m);
     let ratio = 2.0 * radius_m / h;
-    (0.9926 + 0.03794 * ratio * ratio).max(1.0)
+    let k_g = (0.9926 + 0.03794 * ratio * ratio).max(1.0);
+    // K_G > 1 only while (2R/h)² > 0.0074/0.03794, i.e. h < 4.5287 R; above,
+    // exactly 1 (a select, not a branch, so the rotors' loop vectorises).
+    if height_m > 4.53 * radius_m {
+        1.0
+    } else {
+        k_g
+    }
 }
 
 #[cfg(test)]

@@ -489,6 +489,17 @@ pub struct Vehicle {
     pub d_hover: f64,
     /// Static-hover induced inflow ratio λ_i (eq. 19 with λ_c = μ = 0).
     pub lambda_i_hover: f64,
+    /// `rotors`' hub positions, one array per axis, for the vectorised rotor
+    /// loads (derived once here; the vehicle is immutable).
+    pub(crate) hubs: HubLanes,
+}
+
+/// Hub positions s_RjB (eq. 6) as structure of arrays: x, y, z, N_R each.
+#[derive(Debug, Clone)]
+pub(crate) struct HubLanes {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
 }
 
 impl Vehicle {
@@ -539,8 +550,14 @@ impl Vehicle {
         let ctau = params.rotor.ctau0
             + params.rotor.ctau_lambda2 * lambda_i_hover * lambda_i_hover
             + params.rotor.ctau_lambda * lambda_i_hover;
+        let hubs = HubLanes {
+            x: rotors.iter().map(|r| r.position_b.x).collect(),
+            y: rotors.iter().map(|r| r.position_b.y).collect(),
+            z: rotors.iter().map(|r| r.position_b.z).collect(),
+        };
         Ok(Self {
             rotors,
+            hubs,
             inertia,
             inertia_inv,
             disc_force_factor,
