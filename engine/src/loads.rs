@@ -158,7 +158,7 @@ pub fn airframe_loads(
             vrx[k] = v_air_b.x + (w.y * z - w.z * y);
             vry[k] = v_air_b.y + (w.z * x - w.x * z);
             vrz[k] = v_air_b.z + (w.x * y - w.y * x);
-            let on = omega[k] >= min_speed && omega[k] > 0.0;
+            let on = (omega[k] >= min_speed) & (omega[k] > 0.0); // `&`: no branch
             let tip = omega[k] * radius;
             v_h[k] = (vrx[k] * vrx[k] + vry[k] * vry[k]).sqrt();
             turning[k] = on;
@@ -167,9 +167,17 @@ pub fn airframe_loads(
             li[k] = if on { guess[k] } else { lambda_hover };
         }
         rotor::solve_inflow_lanes(&rotor_p, lc, mu, li);
-        for ((g, &l), &on) in guess.iter_mut().zip(li.iter()).zip(turning.iter()) {
-            *g = if on { l } else { *g };
+        // The turning rotors' warm starts for the next solve (via a local
+        // array, so the select vectorises).
+        let mut next_guess = [0.0; CHUNK];
+        for ((n, &g), (&l, &on)) in next_guess
+            .iter_mut()
+            .zip(guess.iter())
+            .zip(li.iter().zip(turning.iter()))
+        {
+            *n = if on { l } else { g };
         }
+        guess.copy_from_slice(&next_guess[..m]);
         let mut thrust = [0.0; CHUNK];
         let mut torque = [0.0; CHUNK];
         let mut h_x = [0.0; CHUNK];
@@ -208,7 +216,7 @@ pub fn airframe_loads(
             torque[k] = if on { a * dtf * c.ctau * w2 } else { 0.0 };
             // Eq. 16b, opposing the in-plane airspeed (DESIGN.md §3.12), eq. 72c.
             let h = a * dff * c.ch * w2;
-            let h_on = on && opt.h_forces && v_h[k] > 1e-9;
+            let h_on = on & opt.h_forces & (v_h[k] > 1e-9);
             h_x[k] = if h_on { -h * vrx[k] / v_h[k] } else { 0.0 };
             h_y[k] = if h_on { -h * vry[k] / v_h[k] } else { 0.0 };
             li[k] = if on { li[k] } else { 0.0 };

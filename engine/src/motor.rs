@@ -7,8 +7,24 @@ use crate::vehicle::MotorParams;
 /// `throttle` σ is clipped to \[0, 1\] first.
 #[inline]
 pub fn current(p: &MotorParams, throttle: f64, omega: f64) -> f64 {
-    let v_m = throttle.clamp(0.0, 1.0) * p.battery_voltage_v; // eq. 21
-    ((v_m - p.ke_v_s_per_rad * omega) / p.resistance_ohm).clamp(0.0, p.max_current_a)
+    let v_m = clamp(throttle, 0.0, 1.0) * p.battery_voltage_v; // eq. 21
+    clamp(
+        (v_m - p.ke_v_s_per_rad * omega) / p.resistance_ohm,
+        0.0,
+        p.max_current_a,
+    )
+}
+
+/// `f64::clamp` (NaN stays NaN) as two selects, without its `lo ≤ hi` check,
+/// which is a branch that keeps the rotors' loop from vectorising.
+#[inline(always)]
+fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi {
+        hi
+    } else {
+        x
+    }
 }
 
 /// Rotor acceleration, eq. 23 (with K_t, DESIGN.md §3.4):
