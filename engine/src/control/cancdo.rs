@@ -557,6 +557,11 @@ impl InnerLoop {
         self.v_applied = *v;
     }
 
+    /// B(x) of eq. 25b at the attitude the current period's command measured.
+    pub fn input_matrix(&self) -> Matrix4<f64> {
+        self.work.b
+    }
+
     /// Û = Ŵᵀμ + D̂_M ⊙ tanh(e_c/ε_e) of the current period (eq. 74c).
     pub fn uncertainty_estimate(&self) -> Vector4<f64> {
         self.work.delta_hat + self.work.d_hat

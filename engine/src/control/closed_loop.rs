@@ -8,7 +8,7 @@
 //! one ChaCha8 seed per flight, with separate streams for the controller's
 //! ELM draws, turbulence and sensor noise, so a flight replays from its seed.
 
-use nalgebra::{DMatrix, Vector2, Vector3, Vector4};
+use nalgebra::{DMatrix, Matrix4, Vector2, Vector3, Vector4};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -178,6 +178,7 @@ impl FlightSetup {
         let mut throttle = vec![0.0; n];
         let mut alpha_true = vec![1.0; n];
         let mut phi_att = DMatrix::zeros(4, n);
+        let mut bg = DMatrix::zeros(4, n); // B G, eq. 52's attitude rows before diag(u)
         let mut metrics = Metrics::new(sc);
         let mut prev: Option<Previous> = None;
 
@@ -230,9 +231,7 @@ impl FlightSetup {
             // z̈ over the interval just flown as the inner loop models it (eq. 24's
             // fourth row with Û_z, eq. 74c), for the vertical navigation filter.
             let z_accel = prev.as_ref().map_or(0.0, |p| {
-                let model = self.nominal.f(&p.x_dot_meas)
-                    + self.nominal.b(p.x_meas[0], p.x_meas[1]) * p.v_applied
-                    + p.u_hat;
+                let model = self.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied + p.u_hat;
                 model[3]
             });
             let (z_m, z_rate_m_s) = vertical_nav.update(
@@ -253,10 +252,14 @@ impl FlightSetup {
             // Eq. 52: the attitude rows are B G diag(u_c) and ẍ − F(ẋ), with ẍ the
             // measured ẋ differenced over the interval (ẋ and u of its start).
             let y_att = prev.as_ref().map(|p| {
-                let bg = self.nominal.b(p.x_meas[0], p.x_meas[1]) * &self.g;
-                for j in 0..n {
-                    for row in 0..4 {
-                        phi_att[(row, j)] = bg[(row, j)] * u[j];
+                p.b_meas.mul_to(&self.g, &mut bg);
+                for ((phi, col), &uj) in phi_att
+                    .column_iter_mut()
+                    .zip(bg.column_iter())
+                    .zip(u.iter())
+                {
+                    for (f, &b) in phi.into_iter().zip(col.iter()) {
+                        *f = b * uj;
                     }
                 }
                 (x_dot_meas - p.x_dot_meas) / inner_dt - self.nominal.f(&p.x_dot_meas)
@@ -374,7 +377,7 @@ impl FlightSetup {
                 );
             }
             prev = Some(Previous {
-                x_meas: inner_meas.x(),
+                b_meas: inner.input_matrix(),
                 x_dot_meas,
                 truth,
                 v_applied,
@@ -438,7 +441,8 @@ impl Truth {
 /// What the previous inner period left for this one.
 #[derive(Debug, Clone, Copy)]
 struct Previous {
-    x_meas: Vector4<f64>,
+    /// B(x) (eq. 25b) at the measured attitude, as the inner loop formed it for its command.
+    b_meas: Matrix4<f64>,
     x_dot_meas: Vector4<f64>,
     truth: Truth,
     v_applied: Vector4<f64>,
