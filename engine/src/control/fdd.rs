@@ -251,7 +251,7 @@ pub struct Fdd {
     scratch_work: Vec<f64>,
     scratch_dominance: Dominance,
     scratch_flagged: Vec<(usize, f64)>,
-    /// Scratch for the median's sort keys.
+    /// Scratch for the median: sort keys and two rank counts, n each.
     scratch_keys: Vec<i64>,
 }
 
@@ -340,7 +340,7 @@ impl Fdd {
             scratch_work: vec![0.0; n],
             scratch_dominance: Dominance::new(n),
             scratch_flagged: Vec::with_capacity(n),
-            scratch_keys: vec![0; n],
+            scratch_keys: vec![0; 3 * n],
         })
     }
 
@@ -714,20 +714,31 @@ fn motor_ekf_steps(
 /// Median of `x` (mean of the two middle values for an even count), by
 /// rank counting: x_i fills the sorted positions [#{x_j < x_i}, #{x_j ≤ x_i})
 /// in `f64::total_cmp` order, so the middle positions are found with n²
-/// branch-free comparisons that vectorise, where a sort's data-dependent
-/// branches mispredict (the drags of healthy rotors differ by noise only and
-/// change places every sample). `x` and `keys` (scratch) are n long.
+/// branch-free comparisons, where a sort's data-dependent branches
+/// mispredict (the drags of healthy rotors differ by noise only and change
+/// places every sample). The counts of all the i are advanced together, one
+/// pass per x_j (fewer instructions than a count per i). `x` is n long,
+/// `scratch` 3n.
 #[inline(always)] // into the update kernel (crate::isa)
-fn median(n: usize, x: &[f64], keys: &mut [i64]) -> f64 {
-    let (x, keys) = (&x[..n], &mut keys[..n]);
+fn median(n: usize, x: &[f64], scratch: &mut [i64]) -> f64 {
+    let x = &x[..n];
+    let (keys, counts) = scratch[..3 * n].split_at_mut(n);
+    let (below, up_to) = counts.split_at_mut(n);
     for (k, v) in keys.iter_mut().zip(x) {
         *k = total_order_key(*v);
     }
+    below.fill(0);
+    up_to.fill(0);
+    for &kj in keys.iter() {
+        for ((b, u), &ki) in below.iter_mut().zip(up_to.iter_mut()).zip(keys.iter()) {
+            *b += i64::from(kj < ki);
+            *u += i64::from(kj <= ki);
+        }
+    }
     let (lo, hi) = ((n - 1) / 2, n / 2);
+    let (lo, hi) = (lo as i64, hi as i64);
     let (mut v_lo, mut v_hi) = (f64::NAN, f64::NAN);
-    for (&xi, &ki) in x.iter().zip(keys.iter()) {
-        let below = keys.iter().map(|&k| usize::from(k < ki)).sum::<usize>();
-        let up_to = keys.iter().map(|&k| usize::from(k <= ki)).sum::<usize>();
+    for ((&xi, &below), &up_to) in x.iter().zip(below.iter()).zip(up_to.iter()) {
         if below <= lo && lo < up_to {
             v_lo = xi;
         }
@@ -906,8 +917,10 @@ fn measure_dominance(n: usize, dom: &mut Dominance, y_mat: &[f64], level: f64) {
         inv_sqrt[i] = 1.0 / d.sqrt();
         inv_diag[i] = 1.0 / d;
     }
-    // Column b's scaled sum is row b's (Y is symmetric); the diagonal term is
-    // summed with the rest and subtracted after the column's pass.
+    // Row b's scaled sum Σ_a |Y_ab| / √Y_aa, summed in a's order for every b
+    // at once (Y is exactly symmetric, so column a holds row a): each pass
+    // adds one column, across all the sums, which vectorises. The diagonal
+    // term is summed with the rest and subtracted after.
     for (b, col) in y_mat.chunks_exact(n).enumerate() {
         let mut sum = 0.0;
         for (v, &da) in col.iter().zip(inv_sqrt.iter()) {
@@ -1043,7 +1056,7 @@ mod tests {
     fn median_is_the_sorted_middle() {
         // Hand cases (ties, signed zeros, negatives), then random vectors with
         // ties against a full sort.
-        let mut keys = vec![0; 18];
+        let mut keys = vec![0; 3 * 18]; // the median's scratch, 3n
         assert_eq!(median_of(&[3.0, 1.0, 2.0], &mut keys), 2.0);
         assert_eq!(median_of(&[4.0, -1.0, 2.0, 3.0], &mut keys), 2.5);
         assert_eq!(median_of(&[2.0, 2.0, 2.0, 1.0], &mut keys), 2.0);
