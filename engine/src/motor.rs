@@ -16,7 +16,7 @@ pub fn current(p: &MotorParams, throttle: f64, omega: f64) -> f64 {
 }
 
 /// `f64::clamp` (NaN stays NaN) as two selects, without its `lo ≤ hi` check,
-/// which is a branch that keeps the rotors' loop from vectorising.
+/// a branch inside the rotors' lane loop (`loads.rs`).
 #[inline(always)]
 fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     let x = if x < lo { lo } else { x };

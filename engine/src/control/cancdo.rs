@@ -283,8 +283,9 @@ pub struct InnerLoop {
     /// Inputs in ξ: 13 with v, 9 without.
     input_dim: usize,
     /// RBF centres (ELM: drawn once, fixed), stored input-major:
-    /// `input_dim` rows of N_n, so eq. 27's distances run for all neurons
-    /// side by side (vectorised), each neuron's sum in input order.
+    /// `input_dim` rows of N_n, so eq. 27's distances advance for all neurons
+    /// side by side (a loop the compiler vectorises), each neuron's sum in
+    /// input order.
     centers_by_input: Vec<f64>,
     /// 1/(2σ_i²) per neuron.
     inv_two_sigma2: Vec<f64>,

@@ -917,10 +917,8 @@ fn measure_dominance(n: usize, dom: &mut Dominance, y_mat: &[f64], level: f64) {
         inv_sqrt[i] = 1.0 / d.sqrt();
         inv_diag[i] = 1.0 / d;
     }
-    // Row b's scaled sum Σ_a |Y_ab| / √Y_aa, summed in a's order for every b
-    // at once (Y is exactly symmetric, so column a holds row a): each pass
-    // adds one column, across all the sums, which vectorises. The diagonal
-    // term is summed with the rest and subtracted after.
+    // Column b's scaled sum is row b's (Y is symmetric); the diagonal term is
+    // summed with the rest and subtracted after the column's pass.
     for (b, col) in y_mat.chunks_exact(n).enumerate() {
         let mut sum = 0.0;
         for (v, &da) in col.iter().zip(inv_sqrt.iter()) {
