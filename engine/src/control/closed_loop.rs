@@ -178,7 +178,6 @@ impl FlightSetup {
         let mut throttle = vec![0.0; n];
         let mut alpha_true = vec![1.0; n];
         let mut phi_att = DMatrix::zeros(4, n);
-        let mut bg = DMatrix::zeros(4, n); // B G, eq. 52's attitude rows before diag(u)
         let mut metrics = Metrics::new(sc);
         let mut prev: Option<Previous> = None;
 
@@ -252,14 +251,21 @@ impl FlightSetup {
             // Eq. 52: the attitude rows are B G diag(u_c) and ẍ − F(ẋ), with ẍ the
             // measured ẋ differenced over the interval (ẋ and u of its start).
             let y_att = prev.as_ref().map(|p| {
-                p.b_meas.mul_to(&self.g, &mut bg);
-                for ((phi, col), &uj) in phi_att
-                    .column_iter_mut()
-                    .zip(bg.column_iter())
+                // Column j: (B G)_ij = Σ_k B_ik G_kj summed in k's order (as
+                // nalgebra's product does it), times u_j.
+                let b = &p.b_meas;
+                for ((phi, g), &uj) in phi_att
+                    .as_mut_slice()
+                    .chunks_exact_mut(4)
+                    .zip(self.g.as_slice().chunks_exact(4))
                     .zip(u.iter())
                 {
-                    for (f, &b) in phi.into_iter().zip(col.iter()) {
-                        *f = b * uj;
+                    for (i, f) in phi.iter_mut().enumerate() {
+                        let mut bg = b[(i, 0)] * g[0];
+                        bg += b[(i, 1)] * g[1];
+                        bg += b[(i, 2)] * g[2];
+                        bg += b[(i, 3)] * g[3];
+                        *f = bg * uj;
                     }
                 }
                 (x_dot_meas - p.x_dot_meas) / inner_dt - self.nominal.f(&p.x_dot_meas)
