@@ -88,9 +88,20 @@ impl Allocator {
             for j in 0..n {
                 let col = self.columns[j] * alpha[j];
                 if self.free[j] {
-                    ggt += col * col.transpose();
+                    // Ḡ Ḡᵀ += c cᵀ, the upper triangle only: c_a c_b = c_b c_a
+                    // exactly, so the mirror below gives the full product's bits.
+                    for b in 0..4 {
+                        for a in 0..=b {
+                            ggt[(a, b)] += col[a] * col[b];
+                        }
+                    }
                 } else {
                     r -= col * u[j];
+                }
+            }
+            for b in 0..4 {
+                for a in 0..b {
+                    ggt[(b, a)] = ggt[(a, b)];
                 }
             }
             let Some(inv) = ggt.try_inverse() else {
