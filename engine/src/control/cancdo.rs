@@ -284,8 +284,8 @@ pub struct InnerLoop {
     input_dim: usize,
     /// RBF centres (ELM: drawn once, fixed), stored input-major:
     /// `input_dim` rows of N_n, so eq. 27's distances advance for all neurons
-    /// side by side (a loop the compiler vectorises), each neuron's sum in
-    /// input order.
+    /// side by side (independent sums, not one dependent chain per neuron),
+    /// each neuron's sum in input order.
     centers_by_input: Vec<f64>,
     /// 1/(2σ_i²) per neuron.
     inv_two_sigma2: Vec<f64>,

@@ -252,7 +252,7 @@ pub struct Fdd {
     scratch_dominance: Dominance,
     scratch_flagged: Vec<(usize, f64)>,
     /// Scratch for the median: sort keys and two rank counts, n each.
-    scratch_keys: Vec<i64>,
+    scratch_median: Vec<i64>,
 }
 
 impl Fdd {
@@ -340,7 +340,7 @@ impl Fdd {
             scratch_work: vec![0.0; n],
             scratch_dominance: Dominance::new(n),
             scratch_flagged: Vec::with_capacity(n),
-            scratch_keys: vec![0; 3 * n],
+            scratch_median: vec![0; 3 * n],
         })
     }
 
@@ -435,7 +435,7 @@ impl Fdd {
 
         // ---- Algorithm 1 line 20: d̄ = median_j x̂2_j.
         self.median_drag =
-            with_const_n!(n, median(&self.x2, &mut self.scratch_keys)).max(self.median_floor);
+            with_const_n!(n, median(&self.x2, &mut self.scratch_median)).max(self.median_floor);
 
         // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23, in information form.
         self.scratch_g.fill(0.0);
