@@ -29,6 +29,7 @@ pub mod control;
 pub mod disturbance;
 pub mod faults;
 pub mod isa;
+pub(crate) mod linalg;
 pub mod loads;
 pub mod motor;
 pub mod open_loop;

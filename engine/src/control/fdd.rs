@@ -20,23 +20,11 @@
 use nalgebra::{DMatrix, Vector4};
 use serde::{Deserialize, Serialize};
 
-/// Calls `$kernel(n, ...)` with `n` a compile-time constant for the common
-/// rotor counts, so LLVM unrolls and vectorises the length-n loops, and with
-/// the runtime `n` otherwise. The arithmetic, and so every result, is the same.
-macro_rules! with_const_n {
-    ($n:expr, $kernel:ident($($arg:expr),*)) => {
-        match $n {
-            4 => $kernel(4, $($arg),*),
-            6 => $kernel(6, $($arg),*),
-            8 => $kernel(8, $($arg),*),
-            12 => $kernel(12, $($arg),*),
-            18 => $kernel(18, $($arg),*),
-            n => $kernel(n, $($arg),*),
-        }
-    };
-}
-
 use crate::config_error::{finite, non_negative, positive, ConfigError};
+use crate::linalg::{
+    cholesky_solve, dot, forget_and_add_rows, inverse_diagonal_entry, jacobi_solve,
+    jacobi_sweeps, measure_dominance, with_const_n, Dominance,
+};
 use crate::vehicle::MotorParams;
 
 /// d̄ is floored at this fraction of the initial drag `drag_init`, so the motor
@@ -215,15 +203,12 @@ struct MotorCovs {
     r: Vec<f64>,
 }
 
-/// The two-stage FDD of paper §3.3 for N_R rotors.
+/// Stage 1: the bank of one aEKF per motor (eqs. 47–50) and the median of
+/// their drag estimates (Algorithm 1 line 20).
 #[derive(Debug, Clone)]
-pub struct Fdd {
+struct EkfBank {
     /// The aEKFs' constants (k1, k2, k3 of eq. 47, λ_m, the floors).
-    ekf: EkfGains,
-    lambda_f: f64,
-    rls_n0: f64,
-    rls_n_max: f64,
-    median_floor: f64,
+    gains: EkfGains,
     /// ω̂⁺_j \[rad/s\].
     omega: Vec<f64>,
     /// x̂2⁺_j = α_j d_j \[N m s²\].
@@ -231,28 +216,57 @@ pub struct Fdd {
     cov: MotorCovs,
     /// I_m,j(k−1), the input of the next prediction (Algorithm 1 line 9) \[A\].
     current_prev: Vec<f64>,
-    /// d̄ \[N m s²\].
+    /// d̄ \[N m s²\], and the floor it is kept above (see `MEDIAN_DRAG_FLOOR_REL`).
     median_drag: f64,
+    median_floor: f64,
+}
+
+/// Stage 2: the RLS with forgetting (eqs. 51–54) on α̂, in information form.
+#[derive(Debug, Clone)]
+struct Rls {
+    /// λ_f.
+    lambda_f: f64,
+    /// n0 of N(0) = n0 I, also the restart value.
+    n0: f64,
+    /// The wind-up guard's ceiling on N_jj.
+    n_max: f64,
     /// α̂_j, in \[0, 1\].
     alpha: Vec<f64>,
     /// Y = N⁻¹, the information matrix of eq. 54, N_R×N_R column-major,
     /// exactly symmetric: the RLS runs in information form (see [`Fdd::update`]).
     y_mat: Vec<f64>,
-    /// Scratch: Y's Cholesky factor L (lower, column-major), the gradient
-    /// Σ φ_i e_i, the finite attitude rows φ (row after row), a right-hand
-    /// side, a solution and a product vector, Y's diagonal dominance, the
-    /// rotors the wind-up screen flags with their exact N_jj, the sort buffer
-    /// for the median.
-    scratch_l: Vec<f64>,
-    scratch_g: Vec<f64>,
-    scratch_rows: Vec<f64>,
-    scratch_rhs: Vec<f64>,
-    scratch_x: Vec<f64>,
-    scratch_work: Vec<f64>,
-    scratch_dominance: Dominance,
-    scratch_flagged: Vec<(usize, f64)>,
-    /// Scratch for the median: sort keys and two rank counts, n each.
-    scratch_median: Vec<i64>,
+}
+
+/// Buffers [`Fdd::update`] works in, preallocated so it does not allocate;
+/// nothing in them outlives one update.
+#[derive(Debug, Clone)]
+struct Scratch {
+    /// Y's Cholesky factor L (lower, column-major).
+    l: Vec<f64>,
+    /// The gradient Σ φ_i e_i, then the step of α̂ solved from it.
+    g: Vec<f64>,
+    /// The finite attitude rows φ, row after row.
+    rows: Vec<f64>,
+    /// A right-hand side, a solution and a product vector of the solvers.
+    rhs: Vec<f64>,
+    x: Vec<f64>,
+    work: Vec<f64>,
+    /// Y's diagonal dominance.
+    dominance: Dominance,
+    /// The rotors the wind-up screen could not clear.
+    screened: Vec<bool>,
+    /// The flagged rotors with their exact N_jj.
+    flagged: Vec<(usize, f64)>,
+    /// The median's sort keys and two rank counts, n each.
+    median: Vec<i64>,
+}
+
+/// The two-stage FDD of paper §3.3 for N_R rotors.
+#[derive(Debug, Clone)]
+pub struct Fdd {
+    bank: EkfBank,
+    rls: Rls,
+    scratch: Scratch,
 }
 
 impl Fdd {
@@ -311,68 +325,75 @@ impl Fdd {
             y_mat[j * n + j] = 1.0 / cfg.rls_n0;
         }
         Ok(Self {
-            ekf: EkfGains {
-                k1,
-                k2,
-                k3,
-                lambda_m: cfg.lambda_m,
-                q11_floor: sq(cfg.q_floor_speed_rad_s),
-                q22_floor: sq(cfg.q_floor_drag_rel * drag_init),
-                r_floor: sq(cfg.r_floor_speed_rad_s),
-                r_ceiling: sq(cfg.r_ceiling_speed_rad_s),
+            bank: EkfBank {
+                gains: EkfGains {
+                    k1,
+                    k2,
+                    k3,
+                    lambda_m: cfg.lambda_m,
+                    q11_floor: sq(cfg.q_floor_speed_rad_s),
+                    q22_floor: sq(cfg.q_floor_drag_rel * drag_init),
+                    r_floor: sq(cfg.r_floor_speed_rad_s),
+                    r_ceiling: sq(cfg.r_ceiling_speed_rad_s),
+                },
+                omega: omega_init.to_vec(),
+                x2: vec![drag_init; n],
+                cov,
+                current_prev,
+                median_drag: drag_init,
+                median_floor: MEDIAN_DRAG_FLOOR_REL * drag_init,
             },
-            lambda_f: cfg.lambda_f,
-            rls_n0: cfg.rls_n0,
-            rls_n_max: cfg.rls_n_max,
-            median_floor: MEDIAN_DRAG_FLOOR_REL * drag_init,
-            omega: omega_init.to_vec(),
-            x2: vec![drag_init; n],
-            cov,
-            current_prev,
-            median_drag: drag_init,
-            alpha: vec![1.0; n],
-            y_mat,
-            scratch_l: vec![0.0; n * n],
-            scratch_g: vec![0.0; n],
-            scratch_rows: vec![0.0; 4 * n],
-            scratch_rhs: vec![0.0; n],
-            scratch_x: vec![0.0; n],
-            scratch_work: vec![0.0; n],
-            scratch_dominance: Dominance::new(n),
-            scratch_flagged: Vec::with_capacity(n),
-            scratch_median: vec![0; 3 * n],
+            rls: Rls {
+                lambda_f: cfg.lambda_f,
+                n0: cfg.rls_n0,
+                n_max: cfg.rls_n_max,
+                alpha: vec![1.0; n],
+                y_mat,
+            },
+            scratch: Scratch {
+                l: vec![0.0; n * n],
+                g: vec![0.0; n],
+                rows: vec![0.0; 4 * n],
+                rhs: vec![0.0; n],
+                x: vec![0.0; n],
+                work: vec![0.0; n],
+                dominance: Dominance::new(n),
+                screened: vec![false; n],
+                flagged: Vec::with_capacity(n),
+                median: vec![0; 3 * n],
+            },
         })
     }
 
     /// Number of rotors N_R.
     pub fn rotor_count(&self) -> usize {
-        self.alpha.len()
+        self.rls.alpha.len()
     }
 
     /// α̂_j, the estimated effectiveness of each rotor, in \[0, 1\] \[–\].
     pub fn alpha_hat(&self) -> &[f64] {
-        &self.alpha
+        &self.rls.alpha
     }
 
     /// x̂2_j = α_j d_j, each aEKF's effective drag coefficient \[N m s²\].
     pub fn drag_estimates(&self) -> &[f64] {
-        &self.x2
+        &self.bank.x2
     }
 
     /// d̄, the median of [`Self::drag_estimates`] (Algorithm 1 line 20; floored at
     /// 1e-3 · `drag_init`) \[N m s²\].
     pub fn median_drag(&self) -> f64 {
-        self.median_drag
+        self.bank.median_drag
     }
 
     /// ω̂⁺_j, each aEKF's filtered rotor speed \[rad/s\].
     pub fn speed_estimates(&self) -> &[f64] {
-        &self.omega
+        &self.bank.omega
     }
 
     /// √R_j, each aEKF's adapted speed-measurement noise (eq. 50d) \[rad/s\].
     pub fn speed_noise_estimate(&self, rotor: usize) -> f64 {
-        self.cov.r[rotor].sqrt()
+        self.bank.cov.r[rotor].sqrt()
     }
 
     crate::isa::kernel! {
@@ -388,10 +409,10 @@ impl Fdd {
         /// (c e_jᵀ with c = −k2 d̄ ω̂_j², so one entry), then one solve for the
         /// step of α̂: Jacobi sweeps when Y is strongly diagonally dominant (in
         /// flight it is, ρ ≈ 1e-4: 3–4 sweeps to the rounding level, see
-        /// [`Dominance`]), Cholesky otherwise. That is the batch (53)–(54) to
-        /// rounding, instead of the 22 n² of a rank-1 update per row (the FDD was
-        /// 40 % of a flight's instructions). α̂ is clamped to \[0, 1\] after the
-        /// step.
+        /// [`Dominance`] and `screen_windup`), Cholesky otherwise. That is the
+        /// batch (53)–(54) to rounding, at the cost of one n² update and a solve
+        /// per sample instead of the 22 n² of a rank-1 update per row. α̂ is
+        /// clamped to \[0, 1\] after the step.
         ///
         /// # Panics
         /// If a slice is not N_R long, the attitude regressor is not 4×N_R, or
@@ -415,55 +436,51 @@ impl Fdd {
         if let Some(rows) = &inputs.attitude_rows {
             assert_eq!(rows.regressor.shape(), (4, n), "attitude regressor shape");
         }
+        let (bank, rls, scratch) = (&mut self.bank, &mut self.rls, &mut self.scratch);
 
         // ---- Stage 1: one aEKF per motor (Algorithm 1 lines 7–19).
         with_const_n!(
             n,
             motor_ekf_steps(
-                &self.ekf,
                 inputs.dt_s,
                 inputs.rotor_speed_rad_s,
                 inputs.current_a,
-                &mut EkfStates {
-                    omega: &mut self.omega,
-                    x2: &mut self.x2,
-                    current_prev: &mut self.current_prev,
-                    cov: &mut self.cov,
-                }
+                &mut *bank
             )
         );
 
         // ---- Algorithm 1 line 20: d̄ = median_j x̂2_j.
-        self.median_drag =
-            with_const_n!(n, median(&self.x2, &mut self.scratch_median)).max(self.median_floor);
+        bank.median_drag =
+            with_const_n!(n, median(&bank.x2, &mut scratch.median)).max(bank.median_floor);
 
         // ---- Stage 2: RLS (eqs. 51–54), Algorithm 1 lines 21–23, in information form.
-        self.scratch_g.fill(0.0);
+        scratch.g.fill(0.0);
         let mut rows = 0;
         if let Some(att) = &inputs.attitude_rows {
             for i in 0..4 {
-                let phi = &mut self.scratch_rows[rows * n..(rows + 1) * n];
+                let phi = &mut scratch.rows[rows * n..(rows + 1) * n];
                 for (j, v) in phi.iter_mut().enumerate() {
                     *v = att.regressor[(i, j)];
                 }
                 let y = att.target[i];
                 if phi.iter().all(|v| v.is_finite()) && y.is_finite() {
-                    let e = y - dot(phi, &self.alpha);
-                    for (g, &p) in self.scratch_g.iter_mut().zip(phi.iter()) {
+                    let e = y - dot(phi, &rls.alpha);
+                    for (g, &p) in scratch.g.iter_mut().zip(phi.iter()) {
                         *g += p * e;
                     }
                     rows += 1;
                 }
             }
         }
-        let lambda = self.lambda_f;
+        let lambda = rls.lambda_f;
         with_const_n!(
             n,
-            forget_and_add_rows(&mut self.y_mat, lambda, &self.scratch_rows[..rows * n])
+            forget_and_add_rows(&mut rls.y_mat, lambda, &scratch.rows[..rows * n])
         );
-        let d_bar = self.median_drag;
+        let d_bar = bank.median_drag;
+        let k2 = bank.gains.k2;
         for j in 0..n {
-            let w = self.omega[j];
+            let w = bank.omega[j];
             // Motor row j of eq. 52: φ = −k2 d̄ ω_j² e_j, ȳ_j = ω̇_j + k1 ω_j − k3 I_m,j,
             // with ω_j = ω̂⁺_j and ω̇_j the model derivative (47) at the posterior
             // x̂⁺_j with this sample's current: ω̇ = −k1 ω̂ − k2 x̂2 ω̂² + k3 I_m, so
@@ -471,31 +488,32 @@ impl Fdd {
             // A difference of successive posteriors would add K₁ d/T_s, noise of
             // several rad/s² (≈ a few % of the drag term k2 d ω² ≈ 300 rad/s²)
             // whose drag information the aEKF has already folded into x̂2.
-            let c = -self.ekf.k2 * d_bar * w * w;
-            let y = -self.ekf.k2 * self.x2[j] * w * w;
+            let c = -k2 * d_bar * w * w;
+            let y = -k2 * bank.x2[j] * w * w;
             if c != 0.0 && c.is_finite() && y.is_finite() {
-                self.y_mat[j * n + j] += c * c;
-                self.scratch_g[j] += c * (y - c * self.alpha[j]);
+                rls.y_mat[j * n + j] += c * c;
+                scratch.g[j] += c * (y - c * rls.alpha[j]);
             }
         }
         // Y's diagonal dominance picks the solver and screens the wind-up guard.
-        let screen_level = WINDUP_SCREEN_MARGIN * self.rls_n_max;
-        with_const_n!(
-            n,
-            measure_dominance(&mut self.scratch_dominance, &self.y_mat, screen_level)
+        with_const_n!(n, measure_dominance(&mut scratch.dominance, &rls.y_mat));
+        screen_windup(
+            &scratch.dominance,
+            WINDUP_SCREEN_MARGIN * rls.n_max,
+            &mut scratch.screened[..n],
         );
-        let jacobi = jacobi_iterations(self.scratch_dominance.rho);
+        let jacobi = jacobi_sweeps(scratch.dominance.rho);
         let solved = match jacobi {
             Some(sweeps) => {
-                self.scratch_rhs.copy_from_slice(&self.scratch_g);
+                scratch.rhs.copy_from_slice(&scratch.g);
                 with_const_n!(
                     n,
                     jacobi_solve(
-                        &self.y_mat,
-                        &self.scratch_dominance.inv_diag,
-                        &self.scratch_rhs,
-                        &mut self.scratch_g,
-                        &mut self.scratch_work,
+                        &rls.y_mat,
+                        &scratch.dominance.inv_diag,
+                        &scratch.rhs,
+                        &mut scratch.g,
+                        &mut scratch.work,
                         sweeps
                     )
                 );
@@ -503,57 +521,57 @@ impl Fdd {
             }
             None => with_const_n!(
                 n,
-                solve_step(&self.y_mat, &mut self.scratch_g, &mut self.scratch_l)
+                cholesky_solve(&rls.y_mat, &mut scratch.g, &mut scratch.l)
             ),
         };
-        self.scratch_flagged.clear();
+        scratch.flagged.clear();
         if solved {
-            for (a, &d) in self.alpha.iter_mut().zip(&self.scratch_g) {
+            for (a, &d) in rls.alpha.iter_mut().zip(&scratch.g) {
                 *a += d;
             }
-            // The wind-up guard needs N_jj only where it could exceed rls_n_max;
+            // The wind-up guard needs N_jj only where it could exceed n_max;
             // the screen's bound clears the others (every rotor of a working
             // vehicle), and only the flagged ones are computed exactly.
             for j in 0..n {
-                if !self.scratch_dominance.flagged[j] {
+                if !scratch.screened[j] {
                     continue;
                 }
                 let njj = match jacobi {
                     Some(sweeps) => {
-                        self.scratch_rhs.fill(0.0);
-                        self.scratch_rhs[j] = 1.0;
+                        scratch.rhs.fill(0.0);
+                        scratch.rhs[j] = 1.0;
                         with_const_n!(
                             n,
                             jacobi_solve(
-                                &self.y_mat,
-                                &self.scratch_dominance.inv_diag,
-                                &self.scratch_rhs,
-                                &mut self.scratch_x,
-                                &mut self.scratch_work,
+                                &rls.y_mat,
+                                &scratch.dominance.inv_diag,
+                                &scratch.rhs,
+                                &mut scratch.x,
+                                &mut scratch.work,
                                 sweeps
                             )
                         );
-                        self.scratch_x[j]
+                        scratch.x[j]
                     }
                     None => {
-                        with_const_n!(n, covariance_entry(&self.scratch_l, j, &mut self.scratch_x))
+                        with_const_n!(n, inverse_diagonal_entry(&scratch.l, j, &mut scratch.x))
                     }
                 };
-                self.scratch_flagged.push((j, njj));
+                scratch.flagged.push((j, njj));
             }
         } else {
-            // Y not positive definite (never seen; a numerical safety net):
-            // restart from N = n0 I, keeping α̂.
-            self.y_mat.fill(0.0);
+            // Y not positive definite (a numerical safety net): restart from
+            // N = n0 I, keeping α̂.
+            rls.y_mat.fill(0.0);
             for k in 0..n {
-                self.y_mat[k * n + k] = 1.0 / self.rls_n0;
-                self.scratch_flagged.push((k, self.rls_n0));
+                rls.y_mat[k * n + k] = 1.0 / rls.n0;
+                scratch.flagged.push((k, rls.n0));
             }
         }
-        self.guard_n();
+        rls.guard_n(&scratch.flagged);
         // The paper clamps the estimates (after the whole step, so the step itself
         // is the exact batch RLS above).
-        for a in &mut self.alpha {
+        for a in &mut rls.alpha {
             *a = if a.is_finite() {
                 a.clamp(0.0, 1.0)
             } else {
@@ -562,29 +580,10 @@ impl Fdd {
         }
     }
 
-    /// Wind-up guard on N: a diagonal entry above `rls_n_max` is brought back to
-    /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
-    /// symmetric positive definite and only touches that rotor's row and column;
-    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹. The congruence leaves every other N_kk
-    /// as it was, so the N_jj of `scratch_flagged`, all from one Y, stay valid
-    /// while the rotors are treated in turn.
-    fn guard_n(&mut self) {
-        let n = self.rotor_count();
-        for &(j, njj) in &self.scratch_flagged {
-            if njj > self.rls_n_max {
-                let inv_s = (njj / self.rls_n_max).sqrt();
-                for k in 0..n {
-                    self.y_mat[j * n + k] *= inv_s; // column j
-                    self.y_mat[k * n + j] *= inv_s; // row j (Y_jj gets 1/s²)
-                }
-            }
-        }
-    }
-
     /// Y = N⁻¹, for tests and diagnostics.
     pub fn information_matrix(&self) -> DMatrix<f64> {
         let n = self.rotor_count();
-        DMatrix::from_column_slice(n, n, &self.y_mat)
+        DMatrix::from_column_slice(n, n, &self.rls.y_mat)
     }
 
     /// N = Y⁻¹ (for tests and diagnostics; the filter itself never forms it).
@@ -593,6 +592,46 @@ impl Fdd {
         self.information_matrix()
             .try_inverse()
             .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN))
+    }
+}
+
+impl Rls {
+    /// Wind-up guard on N: a diagonal entry above `n_max` is brought back to
+    /// it by the congruence N ← S N S, S = diag(1, …, s, …, 1), which keeps N
+    /// symmetric positive definite and only touches that rotor's row and column;
+    /// on Y = N⁻¹ it is Y ← S⁻¹ Y S⁻¹. The congruence leaves every other N_kk
+    /// as it was, so the N_jj of `flagged`, all from one Y, stay valid while
+    /// the rotors are treated in turn.
+    fn guard_n(&mut self, flagged: &[(usize, f64)]) {
+        let n = self.alpha.len();
+        for &(j, njj) in flagged {
+            if njj > self.n_max {
+                let inv_s = (njj / self.n_max).sqrt();
+                for k in 0..n {
+                    self.y_mat[j * n + k] *= inv_s; // column j
+                    self.y_mat[k * n + j] *= inv_s; // row j (Y_jj gets 1/s²)
+                }
+            }
+        }
+    }
+}
+
+/// The wind-up screen flags a rotor when its bound on N_jj exceeds this
+/// fraction of `rls_n_max`: the bound is rigorous in exact arithmetic, and the
+/// factor 2 leaves room for its own rounding.
+const WINDUP_SCREEN_MARGIN: f64 = 0.5;
+
+/// Flags every rotor j whose bound on N_jj (from Y's dominance `dom`, see
+/// [`Dominance`]) is above `level` or undefined: only those need an exact
+/// N_jj for the wind-up guard. In flight Y's diagonal is the motor rows'
+/// (≈ 6e6 at hover) and its off-diagonals the attitude rows' (≈ 1e2), so
+/// ρ ≈ 1e-4 … 1e-3, also with a stopped rotor, whose Y_jj has decayed to
+/// ≈ 1/rls_n_max: the scaled bound clears every working rotor.
+#[inline(always)]
+fn screen_windup(dom: &Dominance, level: f64, flagged: &mut [bool]) {
+    for (j, f) in flagged.iter_mut().enumerate() {
+        // A NaN fails the test and flags the rotor.
+        *f = !dom.inverse_diagonal_below(j, level);
     }
 }
 
@@ -611,30 +650,20 @@ struct EkfGains {
     r_ceiling: f64,
 }
 
-/// The motors' aEKF states: x̂ = [ω̂, x̂2], the covariances, I_m(k−1).
-struct EkfStates<'a> {
-    omega: &'a mut [f64],
-    x2: &'a mut [f64],
-    current_prev: &'a mut [f64],
-    cov: &'a mut MotorCovs,
-}
-
 /// Algorithm 1 lines 8–18 for the first `n` motors, with speeds `z` and
 /// currents `current` measured. Branch-free over the motors (a filter whose
 /// update is not finite keeps its state, by a select), so the loop vectorises.
 #[inline(always)] // into the update kernel (crate::isa)
-fn motor_ekf_steps(
-    n: usize,
-    g: &EkfGains,
-    ts: f64,
-    z: &[f64],
-    current: &[f64],
-    s: &mut EkfStates<'_>,
-) {
+fn motor_ekf_steps(n: usize, ts: f64, z: &[f64], current: &[f64], bank: &mut EkfBank) {
+    let g = &bank.gains;
     let (k1, k2, k3, lm) = (g.k1, g.k2, g.k3, g.lambda_m);
     let (z, current) = (&z[..n], &current[..n]);
-    let (omega, x2, current_prev) = (&mut s.omega[..n], &mut s.x2[..n], &mut s.current_prev[..n]);
-    let c = &mut *s.cov;
+    let (omega, x2, current_prev) = (
+        &mut bank.omega[..n],
+        &mut bank.x2[..n],
+        &mut bank.current_prev[..n],
+    );
+    let c = &mut bank.cov;
     let (p11, p12, p22) = (&mut c.p11[..n], &mut c.p12[..n], &mut c.p22[..n]);
     let (q11, q12, q22, r) = (
         &mut c.q11[..n],
@@ -758,277 +787,6 @@ fn median(n: usize, x: &[f64], scratch: &mut [i64]) -> f64 {
 fn total_order_key(v: f64) -> i64 {
     let bits = v.to_bits() as i64;
     bits ^ (((bits >> 63) as u64) >> 1) as i64
-}
-
-/// Y ← λ Y + Σ_i φ_i φ_iᵀ, for the attitude rows φ_i stored one after
-/// another in `rows` (a multiple of n long). Each entry is scaled, then gets
-/// the rows' products φ_ia φ_ib in row order; a product is symmetric in its
-/// indices, so a symmetric Y stays exactly symmetric.
-#[inline(always)]
-fn forget_and_add_rows(n: usize, y_mat: &mut [f64], lambda: f64, rows: &[f64]) {
-    if rows.len() == 4 * n {
-        // The usual case, all four rows finite: one pass over Y, the same
-        // operations per entry in the same order as the general loop below.
-        let (r0, rest) = rows.split_at(n);
-        let (r1, rest) = rest.split_at(n);
-        let (r2, r3) = rest.split_at(n);
-        for (b, col) in y_mat[..n * n].chunks_exact_mut(n).enumerate() {
-            let (p0, p1, p2, p3) = (r0[b], r1[b], r2[b], r3[b]);
-            for (a, v) in col.iter_mut().enumerate() {
-                let mut t = *v * lambda;
-                t += r0[a] * p0;
-                t += r1[a] * p1;
-                t += r2[a] * p2;
-                t += r3[a] * p3;
-                *v = t;
-            }
-        }
-        return;
-    }
-    for (b, col) in y_mat[..n * n].chunks_exact_mut(n).enumerate() {
-        for v in col.iter_mut() {
-            *v *= lambda;
-        }
-        for phi in rows.chunks_exact(n) {
-            let (phi, pb) = (&phi[..n], phi[b]);
-            for (v, &pa) in col.iter_mut().zip(phi) {
-                *v += pa * pb;
-            }
-        }
-    }
-}
-
-/// Solves Y δ = g in place of `g` by Cholesky (Y = L Lᵀ into `l`). Returns
-/// false, leaving `g` as it was, when Y is not positive definite. Matrices are
-/// column-major; only Y's lower triangle is read, and L is the lower triangle
-/// of `l`.
-#[inline(always)]
-fn solve_step(n: usize, y_mat: &[f64], g: &mut [f64], l: &mut [f64]) -> bool {
-    let (y_mat, g, l) = (&y_mat[..n * n], &mut g[..n], &mut l[..n * n]);
-    // Right-looking Cholesky by columns: column j of L from column j of Y minus
-    // the earlier columns' contributions.
-    l.copy_from_slice(y_mat);
-    for j in 0..n {
-        let d = l[j * n + j];
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let ljj = d.sqrt();
-        let inv = 1.0 / ljj;
-        for v in &mut l[j * n + j..(j + 1) * n] {
-            *v *= inv;
-        }
-        // Trailing update: column k > j of the remainder −= L_kj L[k.., j].
-        let (head, tail) = l.split_at_mut((j + 1) * n);
-        let lj = &head[j * n..];
-        for (k, col) in (j + 1..n).zip(tail.chunks_exact_mut(n)) {
-            let lkj = lj[k];
-            if lkj != 0.0 {
-                for (c, &a) in col[k..].iter_mut().zip(&lj[k..]) {
-                    *c -= a * lkj;
-                }
-            }
-        }
-    }
-    // δ = L⁻ᵀ L⁻¹ g: forward then backward substitution.
-    for j in 0..n {
-        let gj = g[j] / l[j * n + j];
-        g[j] = gj;
-        for (ga, &a) in g[j + 1..].iter_mut().zip(&l[j * n + j + 1..(j + 1) * n]) {
-            *ga -= a * gj;
-        }
-    }
-    for j in (0..n).rev() {
-        let col = &l[j * n + j + 1..(j + 1) * n];
-        let s = dot(col, &g[j + 1..]);
-        g[j] = (g[j] - s) / l[j * n + j];
-    }
-    true
-}
-
-/// The wind-up screen flags a rotor when its bound on N_jj exceeds this
-/// fraction of `rls_n_max`: the bound is rigorous in exact arithmetic, and the
-/// factor 2 leaves room for its own rounding.
-const WINDUP_SCREEN_MARGIN: f64 = 0.5;
-
-/// Y is solved by Jacobi iteration when its scaled off-diagonal row sums ρ are
-/// at most this (then at most 7 sweeps reach the rounding level), by
-/// Cholesky otherwise.
-const JACOBI_RHO_MAX: f64 = 0.01;
-
-/// How diagonally dominant Y is. Scale Y symmetrically to a unit diagonal,
-/// Ỹ = D^{−½} Y D^{−½} with D = diag Y, and let ρ = max_i Σ_{k≠i} |Ỹ_ik|
-/// (Gershgorin: every eigenvalue of Ỹ lies in [1 − ρ, 1 + ρ]). In flight Y's
-/// diagonal is the motor rows' (≈ 6e6 at hover) and its off-diagonals the
-/// attitude rows' (≈ 1e2), so ρ ≈ 1e-4 … 1e-3, also with a stopped rotor,
-/// whose Y_jj has decayed to ≈ 1/rls_n_max: the scaling keeps its weak row
-/// from spoiling the others (an unscaled Gershgorin bound would).
-///
-/// Two uses. **Wind-up screen**: when ρ < 1, N_jj = (Ỹ⁻¹)_jj / Y_jj ≤
-/// 1/(Y_jj (1 − ρ)), so a rotor whose bound is below the guard's level
-/// needs no exact N_jj. **Solver**: Jacobi's iteration x ← x + D⁻¹(g − Y x)
-/// is, in the scaled variables, a contraction by ‖Ỹ − I‖_∞ = ρ, so from
-/// x₀ = D⁻¹ g it is within ρ^{k+1} of the solution after k sweeps (relative,
-/// in the scaled ∞-norm); a sweep is one dense product Y x, which vectorises,
-/// where Cholesky's substitutions are chains of dependent divisions.
-#[derive(Debug, Clone)]
-struct Dominance {
-    /// 1/√Y_ii and 1/Y_ii.
-    inv_sqrt_diag: Vec<f64>,
-    inv_diag: Vec<f64>,
-    /// Σ_{k≠i} |Ỹ_ik| per row, and ρ, their maximum (∞ when Y's diagonal is
-    /// not positive and finite).
-    scaled_abs_sum: Vec<f64>,
-    rho: f64,
-    /// Rotors whose N_jj the screen could not bound below the level.
-    flagged: Vec<bool>,
-}
-
-impl Dominance {
-    fn new(n: usize) -> Self {
-        Self {
-            inv_sqrt_diag: vec![0.0; n],
-            inv_diag: vec![0.0; n],
-            scaled_abs_sum: vec![0.0; n],
-            rho: f64::INFINITY,
-            flagged: vec![false; n],
-        }
-    }
-}
-
-/// Fills `dom` for the symmetric `y_mat`, flagging every j whose bound on
-/// N_jj is above `level` (or undefined).
-#[inline(always)]
-fn measure_dominance(n: usize, dom: &mut Dominance, y_mat: &[f64], level: f64) {
-    let y_mat = &y_mat[..n * n];
-    let (inv_sqrt, inv_diag, sums, flagged) = (
-        &mut dom.inv_sqrt_diag[..n],
-        &mut dom.inv_diag[..n],
-        &mut dom.scaled_abs_sum[..n],
-        &mut dom.flagged[..n],
-    );
-    for i in 0..n {
-        let d = y_mat[i * n + i];
-        if !(d > 0.0 && d.is_finite()) {
-            dom.rho = f64::INFINITY;
-            flagged.fill(true); // no bound; the exact N_jj decide
-            return;
-        }
-        inv_sqrt[i] = 1.0 / d.sqrt();
-        inv_diag[i] = 1.0 / d;
-    }
-    // Column b's scaled sum is row b's (Y is symmetric); the diagonal term is
-    // summed with the rest and subtracted after the column's pass.
-    for (b, col) in y_mat.chunks_exact(n).enumerate() {
-        let mut sum = 0.0;
-        for (v, &da) in col.iter().zip(inv_sqrt.iter()) {
-            sum += v.abs() * da;
-        }
-        sum -= col[b] * inv_sqrt[b];
-        sums[b] = (sum * inv_sqrt[b]).max(0.0);
-    }
-    let mut rho: f64 = 0.0;
-    for &v in sums.iter() {
-        rho = if v > rho || v.is_nan() { v } else { rho };
-    }
-    // Taking the diagonal term back out leaves an absolute rounding error of
-    // about n ε (1 + ρ) in each scaled sum: round ρ up by more than that.
-    let rho = rho * (1.0 + 1e-10) + 4.0 * n as f64 * f64::EPSILON;
-    dom.rho = rho;
-    for (j, f) in flagged.iter_mut().enumerate() {
-        // A NaN fails the test and flags the rotor.
-        *f = !(rho < 1.0 && inv_diag[j] / (1.0 - rho) <= level);
-    }
-}
-
-/// Jacobi sweeps that bring the scaled error ρ^{k+1} below half an ulp
-/// (2⁻⁵³), or `None` when ρ is too large for Jacobi to be the faster solver.
-fn jacobi_iterations(rho: f64) -> Option<usize> {
-    if !(rho <= JACOBI_RHO_MAX) {
-        return None;
-    }
-    if rho <= 0.0 {
-        return Some(1); // Y diagonal: the start D⁻¹ g is the solution
-    }
-    let needed = (f64::EPSILON / 2.0).ln() / rho.ln(); // k + 1 ≥ ln ε / ln ρ
-    Some((needed.ceil() as usize).saturating_sub(1).max(1))
-}
-
-/// Solves Y x = `rhs` by `sweeps` Jacobi sweeps x ← x + D⁻¹(rhs − Y x) from
-/// x = D⁻¹ rhs, with `inv_diag` = D⁻¹ and `work` as scratch (see [`Dominance`]
-/// for when this converges and how fast).
-#[inline(always)]
-fn jacobi_solve(
-    n: usize,
-    y_mat: &[f64],
-    inv_diag: &[f64],
-    rhs: &[f64],
-    x: &mut [f64],
-    work: &mut [f64],
-    sweeps: usize,
-) {
-    let (y_mat, inv_diag, rhs, x, work) = (
-        &y_mat[..n * n],
-        &inv_diag[..n],
-        &rhs[..n],
-        &mut x[..n],
-        &mut work[..n],
-    );
-    for ((xa, &r), &di) in x.iter_mut().zip(rhs).zip(inv_diag) {
-        *xa = r * di;
-    }
-    for _ in 0..sweeps {
-        // (Y x)_a as the dot product of column a with x (Y is symmetric): one
-        // contiguous, vectorised reduction per row.
-        for (((w, col), &r), &di) in work
-            .iter_mut()
-            .zip(y_mat.chunks_exact(n))
-            .zip(rhs)
-            .zip(inv_diag)
-        {
-            *w = (r - dot(col, x)) * di;
-        }
-        for (xa, &w) in x.iter_mut().zip(work.iter()) {
-            *xa += w;
-        }
-    }
-}
-
-/// N_jj = (Y⁻¹)_jj from Y's Cholesky factor in `l`: the squared norm of
-/// column j of L⁻¹ (since Y⁻¹ = L⁻ᵀ L⁻¹), found by solving L x = e_j into
-/// `x` (x is zero above j).
-#[inline(always)]
-fn covariance_entry(n: usize, l: &[f64], j: usize, x: &mut [f64]) -> f64 {
-    let (l, x) = (&l[..n * n], &mut x[..n]);
-    x.fill(0.0);
-    x[j] = 1.0;
-    for i in j..n {
-        let xi = x[i] / l[i * n + i];
-        x[i] = xi;
-        for (xa, &a) in x[i + 1..].iter_mut().zip(&l[i * n + i + 1..(i + 1) * n]) {
-            *xa -= a * xi;
-        }
-    }
-    dot(&x[j..], &x[j..])
-}
-
-/// a · b, with four partial sums so the compiler can vectorise it.
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]
@@ -1269,7 +1027,7 @@ mod tests {
             // SAFETY: `wide_vectors()` checked above.
             unsafe { wide.update_wide(&inputs) };
             assert_eq!(format!("{wide:?}"), format!("{portable:?}"), "sample {k}");
-            guarded += usize::from(!portable.scratch_flagged.is_empty());
+            guarded += usize::from(!portable.scratch.flagged.is_empty());
         }
         assert!(
             guarded > 0,
@@ -1453,9 +1211,9 @@ mod tests {
             y_mat[j * n + j] += c[j] * c[j];
             g[j] += c[j] * (y_m[j] - c[j] * alpha[j]);
         }
-        assert!(with_const_n!(n, solve_step(y_mat, &mut g, &mut l)));
+        assert!(with_const_n!(n, cholesky_solve(y_mat, &mut g, &mut l)));
         let nd: Vec<f64> = (0..n)
-            .map(|j| with_const_n!(n, covariance_entry(&l, j, &mut x)))
+            .map(|j| with_const_n!(n, inverse_diagonal_entry(&l, j, &mut x)))
             .collect();
         for (a, d) in alpha.iter_mut().zip(&g) {
             *a += d;
@@ -1491,20 +1249,19 @@ mod tests {
                     };
                 }
                 let level = 5e-4;
-                let mut screen = Dominance::new(n);
-                with_const_n!(n, measure_dominance(&mut screen, y.as_slice(), level));
+                let (_, flagged) = screen(n, &y, level);
                 let inv = y.clone().try_inverse().unwrap();
                 for j in 0..n {
                     let njj = inv[(j, j)];
-                    if !screen.flagged[j] {
+                    if !flagged[j] {
                         assert!(njj <= level, "n {n} trial {trial}: N_{j}{j} {njj} cleared");
                     }
                     if njj > level {
-                        assert!(screen.flagged[j], "n {n} trial {trial}: rotor {j}");
+                        assert!(flagged[j], "n {n} trial {trial}: rotor {j}");
                     }
                     if j != weak && scale <= 10.0 {
                         assert!(
-                            !screen.flagged[j],
+                            !flagged[j],
                             "n {n} trial {trial}: healthy {j} flagged"
                         );
                     }
@@ -1514,55 +1271,18 @@ mod tests {
         // No bound at all when even the scaled Y is not diagonally dominant
         // (ρ = 1.4 here, an SPD Y with eigenvalues 2.4, 0.3, 0.3): all flagged.
         let y = DMatrix::from_fn(3, 3, |a, b| if a == b { 1.0 } else { 0.7 });
-        let mut screen = Dominance::new(3);
-        with_const_n!(3, measure_dominance(&mut screen, y.as_slice(), 1e9));
-        assert_eq!(screen.flagged, vec![true, true, true]);
-        assert!(screen.rho > 1.39 && jacobi_iterations(screen.rho).is_none());
+        let (dom, flagged) = screen(3, &y, 1e9);
+        assert_eq!(flagged, vec![true, true, true]);
+        assert!(dom.rho > 1.39 && jacobi_sweeps(dom.rho).is_none());
     }
 
-    #[test]
-    fn jacobi_sweeps_solve_dominant_systems_to_rounding() {
-        // Sweep counts: ρ^{k+1} ≤ 2⁻⁵³ ⇔ k + 1 ≥ 36.7/(−ln ρ).
-        assert_eq!(jacobi_iterations(0.01), Some(7)); // 36.7/4.61 = 7.97
-        assert_eq!(jacobi_iterations(2.5e-4), Some(4)); // 36.7/8.29 = 4.43
-        assert_eq!(jacobi_iterations(0.0), Some(1));
-        assert_eq!(jacobi_iterations(0.011), None);
-        assert_eq!(jacobi_iterations(f64::NAN), None);
-        // Y as in flight (see the screen test) at ρ from ≈ 1e-6 to the limit;
-        // the solution against nalgebra's LU inverse, relative to its size.
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
-        let mut tried = 0;
-        for n in [5, 18] {
-            for trial in 0..300 {
-                let scale = 10f64.powf(rng.gen_range(-4.0..1.5));
-                let a = DMatrix::from_fn(4, n, |_, _| rng.gen_range(-3.0..3.0));
-                let mut y = a.transpose() * &a * (scale / (1.0 - 0.985));
-                for j in 0..n {
-                    y[(j, j)] += rng.gen_range(1e6..1e7);
-                }
-                let mut dom = Dominance::new(n);
-                with_const_n!(n, measure_dominance(&mut dom, y.as_slice(), 1.0));
-                let Some(sweeps) = jacobi_iterations(dom.rho) else {
-                    continue;
-                };
-                tried += 1;
-                let g: Vec<f64> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
-                let (mut x, mut work) = (vec![0.0; n], vec![0.0; n]);
-                with_const_n!(
-                    n,
-                    jacobi_solve(y.as_slice(), &dom.inv_diag, &g, &mut x, &mut work, sweeps)
-                );
-                let want =
-                    y.clone().try_inverse().unwrap() * nalgebra::DVector::from_column_slice(&g);
-                let err = (nalgebra::DVector::from_column_slice(&x) - &want).amax() / want.amax();
-                assert!(
-                    err < 1e-14,
-                    "n {n} trial {trial}: ρ {:.1e}, {sweeps} sweeps, error {err:.1e}",
-                    dom.rho
-                );
-            }
-        }
-        assert!(tried > 300, "only {tried} systems dominant enough");
+    /// Y's dominance and the rotors the wind-up screen flags at `level`.
+    fn screen(n: usize, y: &DMatrix<f64>, level: f64) -> (Dominance, Vec<bool>) {
+        let mut dom = Dominance::new(n);
+        with_const_n!(n, measure_dominance(&mut dom, y.as_slice()));
+        let mut flagged = vec![false; n];
+        screen_windup(&dom, level, &mut flagged);
+        (dom, flagged)
     }
 
     #[test]
@@ -1610,56 +1330,6 @@ mod tests {
     }
 
     #[test]
-    fn cholesky_kernels_match_an_explicit_inverse() {
-        // Random dense SPD Y at n = 5 (runtime size) and 18 (compile-time size):
-        // the step solves Y δ = g and the covariance diagonal is diag(Y⁻¹), both
-        // against nalgebra's LU inverse, to 1e-10 relative.
-        for n in [5, 18] {
-            let mut rng = ChaCha8Rng::seed_from_u64(11);
-            let a = DMatrix::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
-            let y = &a * a.transpose() + DMatrix::identity(n, n) * 0.1;
-            let g: Vec<f64> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
-            let inv = y.clone().try_inverse().unwrap();
-            let want_step = &inv * nalgebra::DVector::from_column_slice(&g);
-            let mut step = g.clone();
-            let mut l = vec![0.0; n * n];
-            // Only the lower triangle may be read: poison the upper one.
-            let lower = DMatrix::from_fn(n, n, |a, b| if a >= b { y[(a, b)] } else { f64::NAN });
-            assert!(with_const_n!(
-                n,
-                solve_step(lower.as_slice(), &mut step, &mut l)
-            ));
-            let mut x = vec![0.0; n];
-            let diag: Vec<f64> = (0..n)
-                .map(|j| with_const_n!(n, covariance_entry(&l, j, &mut x)))
-                .collect();
-            let step_err = (nalgebra::DVector::from_column_slice(&step) - &want_step).amax();
-            assert!(
-                step_err <= 1e-10 * want_step.amax(),
-                "n = {n}: δ off by {step_err}"
-            );
-            for j in 0..n {
-                let rel = (diag[j] - inv[(j, j)]).abs() / inv[(j, j)];
-                assert!(
-                    rel < 1e-10,
-                    "n = {n}, N_{j}{j}: {} vs {}",
-                    diag[j],
-                    inv[(j, j)]
-                );
-            }
-            // Not positive definite: refused, g untouched.
-            let mut bad = y.clone();
-            bad[(n - 1, n - 1)] = -1.0;
-            let mut g2 = g.clone();
-            assert!(!with_const_n!(
-                n,
-                solve_step(bad.as_slice(), &mut g2, &mut l)
-            ));
-            assert_eq!(g2, g);
-        }
-    }
-
-    #[test]
     fn update_runs_the_batch_rls() {
         // Through the public path, N = 3 with attitude rows: one step from α̂ = 1,
         // N(0) = n0 I must equal clamp(batch (53)–(54)) on the rows rebuilt from the
@@ -1698,10 +1368,10 @@ mod tests {
                 }),
             });
             assert_eq!(
-                jacobi_iterations(fdd.scratch_dominance.rho).is_some(),
+                jacobi_sweeps(fdd.scratch.dominance.rho).is_some(),
                 jacobi,
                 "ρ {}",
-                fdd.scratch_dominance.rho
+                fdd.scratch.dominance.rho
             );
             let k2 = 1.0 / p.rotor_inertia_kg_m2;
             let (w, x2, db) = (
@@ -1856,53 +1526,5 @@ mod tests {
             }
         );
         assert!(toml::from_str::<FddConfig>("lambda = 0.9").is_err());
-    }
-
-    #[test]
-    #[ignore = "timing; run with --ignored --nocapture"]
-    fn update_cost_18_rotors() {
-        let n = 18;
-        let p = MotorParams::default();
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut fdd = Fdd::new(&FddConfig::default(), &p, n, D_S, &vec![203.0; n]).unwrap();
-        let phi_att = attitude_regressor(n);
-        let steps = 20_000;
-        let w: Vec<Vec<f64>> = (0..64)
-            .map(|_| {
-                (0..n)
-                    .map(|_| 203.0 + 0.5 * rng.sample::<f64, _>(StandardNormal))
-                    .collect()
-            })
-            .collect();
-        let i: Vec<Vec<f64>> = (0..64)
-            .map(|_| {
-                (0..n)
-                    .map(|_| 62.0 + 0.2 * rng.sample::<f64, _>(StandardNormal))
-                    .collect()
-            })
-            .collect();
-        // Motor rows only from a fresh filter (N diagonal: the O(1) path), then with
-        // attitude rows (N dense). Best of five repetitions (the machine is shared).
-        for with_att in [false, true] {
-            let mut best = f64::INFINITY;
-            for _ in 0..5 {
-                let t0 = std::time::Instant::now();
-                for k in 0..steps {
-                    let att = AttitudeRows {
-                        regressor: &phi_att,
-                        target: Vector4::new(0.0, 0.0, 0.0, -9.8),
-                    };
-                    fdd.update(&FddInputs {
-                        dt_s: DT,
-                        rotor_speed_rad_s: &w[k % 64],
-                        current_a: &i[k % 64],
-                        attitude_rows: if with_att { Some(att) } else { None },
-                    });
-                }
-                best = best.min(t0.elapsed().as_secs_f64() / steps as f64 * 1e6);
-            }
-            eprintln!("update, 18 rotors, attitude rows {with_att}: {best:.2} µs");
-            std::hint::black_box(fdd.alpha_hat());
-        }
     }
 }
