@@ -272,6 +272,88 @@ impl FaultSchedule {
     }
 }
 
+/// One faulted rotor of a flown schedule (see [`FaultSchedule::flown`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RotorFault {
+    /// Rotor number, 1-based.
+    pub rotor: usize,
+    /// Start of its earliest event \[s\].
+    pub first_onset_s: f64,
+    /// α_j at the flight's planned end, by the schedule's rule (eq. 72): the
+    /// effectiveness it finished the flight with. A stuck throttle is not a loss
+    /// of effectiveness, so a rotor that is only stuck reads 1.0 here (see
+    /// `stuck_throttle`); a ramp still under way at the end reads its α there.
+    pub final_alpha: f64,
+    /// The throttle it was frozen at by the end, if a stuck event had begun.
+    pub stuck_throttle: Option<f64>,
+}
+
+/// The faults a flight had: every rotor with an event that started by the
+/// planned end, and those events. Events starting after the planned end are
+/// not part of the flight and are left out (of both lists).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FlownFaults {
+    /// The faulted rotors, ascending.
+    pub rotors: Vec<RotorFault>,
+    /// Their events, by rotor, then start; events of one rotor starting at
+    /// the same instant keep the schedule's order (the last of them decides α).
+    pub events: Vec<FaultEvent>,
+}
+
+impl FlownFaults {
+    /// Number of distinct faulted rotors.
+    pub fn count(&self) -> usize {
+        self.rotors.len()
+    }
+
+    /// The faulted rotors (1-based), ascending.
+    pub fn failed_rotors(&self) -> Vec<usize> {
+        self.rotors.iter().map(|r| r.rotor).collect()
+    }
+
+    /// Each faulted rotor's α at the planned end, rotor order.
+    pub fn final_alphas(&self) -> Vec<f64> {
+        self.rotors.iter().map(|r| r.final_alpha).collect()
+    }
+
+    /// Each faulted rotor's first onset \[s\], rotor order.
+    pub fn first_onsets_s(&self) -> Vec<f64> {
+        self.rotors.iter().map(|r| r.first_onset_s).collect()
+    }
+}
+
+impl FaultSchedule {
+    /// What a flight planned to end at `end_s` (the scenario's `duration_s`)
+    /// flies of this schedule: the events starting at or before `end_s`, and
+    /// per rotor its first onset, its α_j(end_s) and its stuck throttle.
+    pub fn flown(&self, end_s: f64) -> FlownFaults {
+        let mut events: Vec<FaultEvent> = self
+            .events
+            .iter()
+            .filter(|e| e.start_s() <= end_s)
+            .cloned()
+            .collect();
+        // Stable: same-rotor events at one instant keep their order.
+        events.sort_by(|a, b| {
+            a.rotor()
+                .cmp(&b.rotor())
+                .then(a.start_s().total_cmp(&b.start_s()))
+        });
+        let mut rotors: Vec<RotorFault> = Vec::new();
+        for e in &events {
+            if rotors.last().map_or(true, |r| r.rotor != e.rotor()) {
+                rotors.push(RotorFault {
+                    rotor: e.rotor(),
+                    first_onset_s: e.start_s(),
+                    final_alpha: self.alpha(e.rotor(), end_s),
+                    stuck_throttle: self.stuck_throttle(e.rotor(), end_s),
+                });
+            }
+        }
+        FlownFaults { rotors, events }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -377,5 +459,123 @@ mod tests {
         .unwrap();
         assert_eq!(s.events.len(), 2);
         assert_eq!(s.alpha(6, 140.0), 0.5);
+    }
+
+    #[test]
+    fn eq71_as_flown_by_hand() {
+        // Eq. 71 read off the paper: α1 = 0 from 40 s; α3 = 0, α6 = 1 − 0.01(t − 90)
+        // from 90 s; α14 = α18 = 0, α6 = 0.5 from 140 s; α7 = α11 = 0, α16 = 0.6
+        // from 180 s. Over the 220 s loop: 8 rotors, 9 events.
+        let f = FaultSchedule::paper_eq71().flown(220.0);
+        assert_eq!(f.count(), 8);
+        assert_eq!(f.failed_rotors(), vec![1, 3, 6, 7, 11, 14, 16, 18]);
+        assert_eq!(
+            f.final_alphas(),
+            vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.6, 0.0]
+        );
+        assert_eq!(
+            f.first_onsets_s(),
+            vec![40.0, 90.0, 90.0, 180.0, 180.0, 140.0, 180.0, 140.0]
+        );
+        assert!(f.rotors.iter().all(|r| r.stuck_throttle.is_none()));
+        assert_eq!(f.events.len(), 9);
+        let six: Vec<&FaultEvent> = f.events.iter().filter(|e| e.rotor() == 6).collect();
+        assert_eq!(
+            six,
+            [
+                &FaultEvent::Ramp {
+                    rotor: 6,
+                    start_s: 90.0,
+                    end_s: 140.0,
+                    from: 1.0,
+                    to: 0.5
+                },
+                &FaultEvent::Step {
+                    rotor: 6,
+                    start_s: 140.0,
+                    alpha: 0.5
+                }
+            ]
+        );
+        let order: Vec<(usize, f64)> = f.events.iter().map(|e| (e.rotor(), e.start_s())).collect();
+        assert_eq!(
+            order,
+            [
+                (1, 40.0),
+                (3, 90.0),
+                (6, 90.0),
+                (6, 140.0),
+                (7, 180.0),
+                (11, 180.0),
+                (14, 140.0),
+                (16, 180.0),
+                (18, 140.0)
+            ]
+        );
+    }
+
+    #[test]
+    fn flown_stops_at_the_planned_end() {
+        // A 150 s flight of eq. 71: the 180 s events (7, 11, 16) never happen.
+        let f = FaultSchedule::paper_eq71().flown(150.0);
+        assert_eq!(f.failed_rotors(), vec![1, 3, 6, 14, 18]);
+        assert_eq!(f.events.len(), 6);
+        // A 110 s flight: rotor 6 ends mid-ramp at 1 − 0.01 (110 − 90) = 0.8.
+        let f = FaultSchedule::paper_eq71().flown(110.0);
+        assert_eq!(f.failed_rotors(), vec![1, 3, 6]);
+        assert!((f.rotors[2].final_alpha - 0.8).abs() < 1e-12);
+        // An event at exactly the end is flown (α_j(t) counts start_s <= t).
+        assert_eq!(
+            FaultSchedule::paper_eq71().flown(40.0).failed_rotors(),
+            vec![1]
+        );
+        assert_eq!(
+            FaultSchedule::default().flown(220.0),
+            FlownFaults::default()
+        );
+    }
+
+    #[test]
+    fn a_stuck_rotor_keeps_its_alpha_and_reports_its_throttle() {
+        let s = FaultSchedule {
+            events: vec![
+                FaultEvent::Step {
+                    rotor: 5,
+                    start_s: 20.0,
+                    alpha: 0.3,
+                },
+                FaultEvent::Stuck {
+                    rotor: 2,
+                    start_s: 5.0,
+                    throttle: 0.4,
+                },
+                // Same rotor, same instant: the later one in the list decides.
+                FaultEvent::Step {
+                    rotor: 5,
+                    start_s: 20.0,
+                    alpha: 0.7,
+                },
+            ],
+        };
+        let f = s.flown(60.0);
+        assert_eq!(
+            f.rotors,
+            vec![
+                RotorFault {
+                    rotor: 2,
+                    first_onset_s: 5.0,
+                    final_alpha: 1.0,
+                    stuck_throttle: Some(0.4)
+                },
+                RotorFault {
+                    rotor: 5,
+                    first_onset_s: 20.0,
+                    final_alpha: 0.7,
+                    stuck_throttle: None
+                },
+            ]
+        );
+        assert_eq!(f.events[1], s.events[0]);
+        assert_eq!(f.events[2], s.events[2]);
     }
 }

@@ -1,6 +1,8 @@
 //! Monte Carlo campaigns (issue #4): the pure parts — how run i's parameters
 //! are sampled from (campaign seed, i) alone.
 
+pub mod dispersion;
 pub mod distribution;
 pub mod sampling;
 pub mod spec;
+pub mod verdict;

@@ -4,14 +4,17 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::campaign::dispersion::Dispersions;
+use crate::campaign::dispersion::DISPERSIONS;
 use crate::campaign::distribution::{Distribution, Range};
 use crate::campaign::sampling::{run_seed, SamplingMethod, SamplingPlan};
+pub use crate::campaign::verdict::{Failed, Metric, Verdict};
 use crate::config_error::{non_negative, ConfigError};
 use crate::control::allocation::AllocationMode;
 use crate::control::outer::OuterLaw;
 use crate::control::report::{FlightOutcome, FlightReport};
 use crate::control::scenario::Scenario;
-use crate::faults::FaultEvent;
+use crate::faults::{FaultEvent, FlownFaults};
 
 /// A campaign, as read from TOML or JSON.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -29,10 +32,11 @@ pub struct CampaignSpec {
     /// How the unit-cube points are drawn.
     #[serde(default = "default_sampling")]
     pub sampling: SamplingMethod,
-    /// Dispersed parameters.
+    /// Dispersed parameters (keys: `campaign::dispersion::NAMES`).
     #[serde(default)]
     pub dispersions: Dispersions,
-    /// Dispersed actuator faults (replacing the base scenario's faults when given).
+    /// Dispersed actuator faults: replacing the base scenario's faults when
+    /// given, or added to them with `scenario_faults = "keep"`.
     #[serde(default)]
     pub faults: Option<FaultDispersion>,
     /// Controller variants as a factor: run i flies variant i mod len.
@@ -57,58 +61,6 @@ pub enum ScenarioSource {
     Inline(Box<Scenario>),
 }
 
-/// Parameters that vary from run to run; each absent one keeps the base scenario's value.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Dispersions {
-    /// Flown mass / nominal.
-    pub mass_scale: Option<Distribution>,
-    /// Flown I_xx / nominal.
-    pub ixx_scale: Option<Distribution>,
-    /// Flown I_yy / nominal.
-    pub iyy_scale: Option<Distribution>,
-    /// Flown I_zz / nominal.
-    pub izz_scale: Option<Distribution>,
-    /// CoG offset, body x \[m\].
-    pub cog_offset_x_m: Option<Distribution>,
-    /// CoG offset, body y \[m\].
-    pub cog_offset_y_m: Option<Distribution>,
-    /// CoG offset, body z \[m\].
-    pub cog_offset_z_m: Option<Distribution>,
-    /// Steady wind speed \[m/s\].
-    pub wind_speed_m_s: Option<Distribution>,
-    /// Steady wind direction it comes from \[deg\].
-    pub wind_from_deg: Option<Distribution>,
-    /// Shear reference speed at 20 ft \[m/s\].
-    pub shear_ref_speed_m_s: Option<Distribution>,
-    /// Dryden W20 \[m/s\].
-    pub turbulence_w20_m_s: Option<Distribution>,
-    /// Turbulence direction \[deg\].
-    pub turbulence_from_deg: Option<Distribution>,
-    /// North gust amplitude \[m/s\].
-    pub gust_north_amplitude_m_s: Option<Distribution>,
-    /// North gust onset \[s\].
-    pub gust_north_onset_s: Option<Distribution>,
-    /// North gust duration \[s\].
-    pub gust_north_duration_s: Option<Distribution>,
-    /// East gust amplitude \[m/s\].
-    pub gust_east_amplitude_m_s: Option<Distribution>,
-    /// East gust onset \[s\].
-    pub gust_east_onset_s: Option<Distribution>,
-    /// East gust duration \[s\].
-    pub gust_east_duration_s: Option<Distribution>,
-    /// Down gust amplitude (negative = updraft) \[m/s\].
-    pub gust_down_amplitude_m_s: Option<Distribution>,
-    /// Down gust onset \[s\].
-    pub gust_down_onset_s: Option<Distribution>,
-    /// Down gust duration \[s\].
-    pub gust_down_duration_s: Option<Distribution>,
-    /// Multiplier on eq. 70's torques.
-    pub disturbance_scale: Option<Distribution>,
-    /// Multiplier on the sensor noise.
-    pub noise_scale: Option<Distribution>,
-}
-
 /// How many rotors fail, which, how badly, when and how.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -128,6 +80,32 @@ pub struct FaultDispersion {
     /// Step, or a linear ramp from 1 to the severity.
     #[serde(default)]
     pub shape: FaultShape,
+    /// What happens to the base scenario's own fault events: `replace` (the
+    /// default) flies only the dispersed faults; `keep` flies the base events
+    /// followed by the dispersed ones. Merging is concatenating the two event
+    /// lists, so a rotor faulted by both follows `FaultSchedule`'s rule: the
+    /// event that started last at or before t decides α_j(t), and of events
+    /// starting at the same instant the dispersed one (listed later) decides.
+    #[serde(default, skip_serializing_if = "ScenarioFaults::is_replace")]
+    pub scenario_faults: ScenarioFaults,
+}
+
+/// `faults.scenario_faults`: whether the base scenario's fault events are flown too.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScenarioFaults {
+    /// Only the dispersed faults are flown (the base scenario's are dropped).
+    #[default]
+    Replace,
+    /// The base scenario's events are flown, then the dispersed ones.
+    Keep,
+}
+
+impl ScenarioFaults {
+    /// True for the default, `replace` (left out when a spec is written).
+    pub fn is_replace(&self) -> bool {
+        *self == Self::Replace
+    }
 }
 
 fn no_faults() -> Distribution {
@@ -212,43 +190,48 @@ impl Default for SuccessCriteria {
 }
 
 impl SuccessCriteria {
-    /// `(success, failure_reason)`; the reason names the first criterion missed.
-    pub fn judge(&self, r: &FlightReport) -> (bool, Option<String>) {
+    /// The run's verdict: success, or the first criterion missed, in the
+    /// order completed, barriers h1…h4, RRMSE(p), cross-track, MAE(z).
+    /// A NaN metric misses its limit; a NaN barrier minimum does not.
+    pub fn judge(&self, r: &FlightReport) -> Verdict {
         if self.completed && r.outcome != FlightOutcome::Completed {
-            return (
-                false,
-                Some(format!("{} ({})", r.outcome.as_str(), r.outcome_detail)),
-            );
+            return Verdict::Failure(Failed::NotCompleted {
+                outcome: r.outcome,
+                detail: r.outcome_detail.clone(),
+            });
         }
         if let Some(tol) = self.barrier_tolerance {
-            for (name, h) in [
-                ("h1", r.h1_min),
-                ("h2", r.h2_min),
-                ("h3", r.h3_min),
-                ("h4", r.h4_min),
-            ] {
+            for (barrier, h) in [(1, r.h1_min), (2, r.h2_min), (3, r.h3_min), (4, r.h4_min)] {
                 if h < -tol {
-                    return (false, Some(format!("{name}_min {h:.4} < -{tol}")));
+                    return Verdict::Failure(Failed::Barrier {
+                        barrier,
+                        min: h,
+                        tolerance: tol,
+                    });
                 }
             }
         }
         let limits = [
-            ("rrmse_pos_pct", r.rrmse_pos_pct, self.max_rrmse_pos_pct),
+            (Metric::RrmsePosPct, r.rrmse_pos_pct, self.max_rrmse_pos_pct),
             (
-                "max_cross_track_m",
+                Metric::MaxCrossTrackM,
                 r.max_cross_track_m,
                 self.max_cross_track_m,
             ),
-            ("mae_z_m", r.mae_z_m, self.max_mae_z_m),
+            (Metric::MaeZM, r.mae_z_m, self.max_mae_z_m),
         ];
-        for (name, value, limit) in limits {
+        for (metric, value, limit) in limits {
             if let Some(limit) = limit {
                 if !(value <= limit) {
-                    return (false, Some(format!("{name} {value:.4} > {limit}")));
+                    return Verdict::Failure(Failed::Limit {
+                        metric,
+                        value,
+                        limit,
+                    });
                 }
             }
         }
-        (true, None)
+        Verdict::Success
     }
 }
 
@@ -263,91 +246,11 @@ pub struct RunPlan {
     pub scenario: Scenario,
     /// Sampled scalar parameters, by column name, in a fixed order.
     pub parameters: Vec<(&'static str, f64)>,
-    /// Failed rotors (1-based), ascending.
-    pub failed_rotors: Vec<usize>,
-    /// Their severities (α after the fault) and onsets \[s\], rotor order.
-    pub fault_severities: Vec<f64>,
-    /// Onsets \[s\], rotor order.
-    pub fault_onsets_s: Vec<f64>,
+    /// The faults the scenario flies, whatever their source (base scenario,
+    /// `[faults]`, or both): `scenario.environment.faults.flown(scenario.duration_s)`.
+    pub faults: FlownFaults,
     /// Controller variant name ("base" without a factor).
     pub variant: String,
-}
-
-/// Names and allowed ranges of the dispersions, in dimension order.
-fn dispersion_fields(d: &Dispersions) -> [(&'static str, &Option<Distribution>, Range); 23] {
-    [
-        ("mass_scale", &d.mass_scale, Range::POSITIVE),
-        ("ixx_scale", &d.ixx_scale, Range::POSITIVE),
-        ("iyy_scale", &d.iyy_scale, Range::POSITIVE),
-        ("izz_scale", &d.izz_scale, Range::POSITIVE),
-        ("cog_offset_x_m", &d.cog_offset_x_m, Range::ANY),
-        ("cog_offset_y_m", &d.cog_offset_y_m, Range::ANY),
-        ("cog_offset_z_m", &d.cog_offset_z_m, Range::ANY),
-        ("wind_speed_m_s", &d.wind_speed_m_s, Range::NON_NEGATIVE),
-        ("wind_from_deg", &d.wind_from_deg, Range::ANY),
-        (
-            "shear_ref_speed_m_s",
-            &d.shear_ref_speed_m_s,
-            Range::NON_NEGATIVE,
-        ),
-        (
-            "turbulence_w20_m_s",
-            &d.turbulence_w20_m_s,
-            Range::NON_NEGATIVE,
-        ),
-        ("turbulence_from_deg", &d.turbulence_from_deg, Range::ANY),
-        (
-            "gust_north_amplitude_m_s",
-            &d.gust_north_amplitude_m_s,
-            Range::ANY,
-        ),
-        (
-            "gust_north_onset_s",
-            &d.gust_north_onset_s,
-            Range::NON_NEGATIVE,
-        ),
-        (
-            "gust_north_duration_s",
-            &d.gust_north_duration_s,
-            Range::POSITIVE,
-        ),
-        (
-            "gust_east_amplitude_m_s",
-            &d.gust_east_amplitude_m_s,
-            Range::ANY,
-        ),
-        (
-            "gust_east_onset_s",
-            &d.gust_east_onset_s,
-            Range::NON_NEGATIVE,
-        ),
-        (
-            "gust_east_duration_s",
-            &d.gust_east_duration_s,
-            Range::POSITIVE,
-        ),
-        (
-            "gust_down_amplitude_m_s",
-            &d.gust_down_amplitude_m_s,
-            Range::ANY,
-        ),
-        (
-            "gust_down_onset_s",
-            &d.gust_down_onset_s,
-            Range::NON_NEGATIVE,
-        ),
-        (
-            "gust_down_duration_s",
-            &d.gust_down_duration_s,
-            Range::POSITIVE,
-        ),
-        (
-            "disturbance_scale",
-            &d.disturbance_scale,
-            Range::NON_NEGATIVE,
-        ),
-        ("noise_scale", &d.noise_scale, Range::NON_NEGATIVE),
-    ]
 }
 
 /// All k-subsets of 1..=n in lexicographic order, for each k in `sizes`.
@@ -393,11 +296,7 @@ impl Campaign {
             return Err(ConfigError::new("runs", "must be at least 1"));
         }
         base.validate().map_err(|e| e.within("scenario"))?;
-        for (name, dist, range) in dispersion_fields(&spec.dispersions) {
-            if let Some(d) = dist {
-                d.validate(&format!("dispersions.{name}"), range)?;
-            }
-        }
+        spec.dispersions.validate()?;
         let rotor_count = base.vehicle.rotor_count();
         let (max_faults, enumerated) = match &spec.faults {
             None => (0, Vec::new()),
@@ -414,7 +313,8 @@ impl Campaign {
         if let Some(t) = spec.success.barrier_tolerance {
             non_negative("success.barrier_tolerance", t)?;
         }
-        let dims = dispersion_fields(&spec.dispersions).len() + 1 + 3 * max_faults;
+        // One dimension per table entry (dispersed or not), then the faults'.
+        let dims = DISPERSIONS.len() + 1 + 3 * max_faults;
         let plan = SamplingPlan::new(spec.sampling, spec.seed, spec.runs, dims)
             .map_err(|e| e.within("sampling"))?;
         Ok(Self {
@@ -433,19 +333,15 @@ impl Campaign {
         self.plan.point(index, &mut u);
         let mut scenario = self.base.clone();
         let mut parameters = Vec::new();
-        let fields = dispersion_fields(&self.spec.dispersions);
-        for (dim, (name, dist, _)) in fields.iter().enumerate() {
+        for (dim, (entry, dist)) in self.spec.dispersions.slots().enumerate() {
             if let Some(d) = dist {
                 let value = d.sample(u[dim]);
-                apply(&mut scenario, name, value);
-                parameters.push((*name, value));
+                (entry.set)(&mut scenario, value);
+                parameters.push((entry.name, value));
             }
         }
-        let mut failed_rotors = Vec::new();
-        let mut fault_severities = Vec::new();
-        let mut fault_onsets_s = Vec::new();
         if let Some(f) = &self.spec.faults {
-            let base_dim = fields.len();
+            let base_dim = DISPERSIONS.len();
             let rotors: Vec<usize> = match &f.which {
                 RotorSelection::EveryCombination(_) => {
                     self.enumerated[(index % self.enumerated.len() as u64) as usize].clone()
@@ -481,28 +377,25 @@ impl Campaign {
                 })
                 .collect();
             faults.sort_by_key(|x| x.0);
-            scenario.environment.faults.events = faults
-                .iter()
-                .map(|&(rotor, alpha, onset)| match f.shape {
-                    FaultShape::Step => FaultEvent::Step {
-                        rotor,
-                        start_s: onset,
-                        alpha,
-                    },
-                    FaultShape::Ramp { duration_s } => FaultEvent::Ramp {
-                        rotor,
-                        start_s: onset,
-                        end_s: onset + duration_s,
-                        from: 1.0,
-                        to: alpha,
-                    },
-                })
-                .collect();
-            for (r, a, o) in faults {
-                failed_rotors.push(r);
-                fault_severities.push(a);
-                fault_onsets_s.push(o);
+            let dispersed = faults.iter().map(|&(rotor, alpha, onset)| match f.shape {
+                FaultShape::Step => FaultEvent::Step {
+                    rotor,
+                    start_s: onset,
+                    alpha,
+                },
+                FaultShape::Ramp { duration_s } => FaultEvent::Ramp {
+                    rotor,
+                    start_s: onset,
+                    end_s: onset + duration_s,
+                    from: 1.0,
+                    to: alpha,
+                },
+            });
+            let events = &mut scenario.environment.faults.events;
+            if f.scenario_faults == ScenarioFaults::Replace {
+                events.clear();
             }
+            events.extend(dispersed);
         }
         let variant = if self.spec.variants.is_empty() {
             "base".to_string()
@@ -522,11 +415,9 @@ impl Campaign {
         RunPlan {
             index,
             seed: run_seed(self.spec.seed, index),
-            scenario,
             parameters,
-            failed_rotors,
-            fault_severities,
-            fault_onsets_s,
+            faults: scenario.environment.faults.flown(scenario.duration_s),
+            scenario,
             variant,
         }
     }
@@ -624,37 +515,6 @@ fn largest_value(d: &Distribution) -> f64 {
     }
 }
 
-/// Writes one sampled value into the scenario.
-fn apply(s: &mut Scenario, name: &str, v: f64) {
-    let w = &mut s.environment.wind;
-    match name {
-        "mass_scale" => s.uncertainty.mass_scale = v,
-        "ixx_scale" => s.uncertainty.ixx_scale = v,
-        "iyy_scale" => s.uncertainty.iyy_scale = v,
-        "izz_scale" => s.uncertainty.izz_scale = v,
-        "cog_offset_x_m" => s.uncertainty.cog_offset_m[0] = v,
-        "cog_offset_y_m" => s.uncertainty.cog_offset_m[1] = v,
-        "cog_offset_z_m" => s.uncertainty.cog_offset_m[2] = v,
-        "wind_speed_m_s" => w.steady.speed_m_s = v,
-        "wind_from_deg" => w.steady.from_deg = v,
-        "shear_ref_speed_m_s" => w.shear.ref_speed_m_s = v,
-        "turbulence_w20_m_s" => w.turbulence.w20_m_s = v,
-        "turbulence_from_deg" => w.turbulence.from_deg = v,
-        "gust_north_amplitude_m_s" => w.gusts.north.amplitude_m_s = v,
-        "gust_north_onset_s" => w.gusts.north.onset_s = v,
-        "gust_north_duration_s" => w.gusts.north.duration_s = v,
-        "gust_east_amplitude_m_s" => w.gusts.east.amplitude_m_s = v,
-        "gust_east_onset_s" => w.gusts.east.onset_s = v,
-        "gust_east_duration_s" => w.gusts.east.duration_s = v,
-        "gust_down_amplitude_m_s" => w.gusts.down.amplitude_m_s = v,
-        "gust_down_onset_s" => w.gusts.down.onset_s = v,
-        "gust_down_duration_s" => w.gusts.down.duration_s = v,
-        "disturbance_scale" => s.environment.disturbance.scale = v,
-        "noise_scale" => s.sensors.noise_scale = v,
-        other => unreachable!("dispersion_fields lists every name apply knows: {other}"),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -697,7 +557,7 @@ mod tests {
         ))
         .unwrap();
         // C(18, 1) + C(18, 2) = 18 + 153 = 171 distinct sets.
-        let mut sets: Vec<Vec<usize>> = (0..171).map(|i| c.run(i).failed_rotors).collect();
+        let mut sets: Vec<Vec<usize>> = (0..171).map(|i| c.run(i).faults.failed_rotors()).collect();
         assert_eq!(sets[0], vec![1]);
         assert_eq!(sets[18], vec![1, 2]);
         sets.sort();
@@ -705,8 +565,8 @@ mod tests {
         assert_eq!(sets.len(), 171);
         let r = c.run(20);
         assert_eq!(r.scenario.environment.faults.events.len(), 2);
-        assert_eq!(r.fault_onsets_s, vec![60.0, 60.0]);
-        assert_eq!(r.fault_severities, vec![0.0, 0.0]);
+        assert_eq!(r.faults.first_onsets_s(), vec![60.0, 60.0]);
+        assert_eq!(r.faults.final_alphas(), vec![0.0, 0.0]);
     }
 
     #[test]
@@ -718,17 +578,17 @@ mod tests {
         let mut counts = [0; 4];
         for i in 0..200 {
             let r = c.run(i);
-            let mut d = r.failed_rotors.clone();
+            let rotors = r.faults.failed_rotors();
+            let mut d = rotors.clone();
             d.dedup();
-            assert_eq!(
-                d.len(),
-                r.failed_rotors.len(),
-                "run {i}: {:?}",
-                r.failed_rotors
-            );
-            assert!(r.failed_rotors.iter().all(|&x| (1..=18).contains(&x)));
-            assert!(r.fault_severities.iter().all(|a| (0.0..=0.5).contains(a)));
-            counts[r.failed_rotors.len()] += 1;
+            assert_eq!(d.len(), rotors.len(), "run {i}: {rotors:?}");
+            assert!(rotors.iter().all(|&x| (1..=18).contains(&x)));
+            assert!(r
+                .faults
+                .final_alphas()
+                .iter()
+                .all(|a| (0.0..=0.5).contains(a)));
+            counts[rotors.len()] += 1;
             for e in &r.scenario.environment.faults.events {
                 assert!(matches!(e, FaultEvent::Ramp { .. }));
             }
@@ -811,12 +671,262 @@ mod tests {
             max_cross_track_m: Some(5.0),
             ..SuccessCriteria::default()
         };
-        let (ok, why) = c.judge(&r);
-        assert!(!ok);
-        assert!(why.unwrap().starts_with("h4_min"));
+        let v = c.judge(&r);
+        assert!(!v.is_success());
+        assert_eq!(
+            v,
+            Verdict::Failure(Failed::Barrier {
+                barrier: 4,
+                min: -0.2,
+                tolerance: 0.05
+            })
+        );
+        assert_eq!(v.reason().as_deref(), Some("h4_min -0.2000 < -0.05"));
         r.h4_min = 0.1;
-        assert_eq!(c.judge(&r), (true, None));
+        assert_eq!(c.judge(&r), Verdict::Success);
+        assert_eq!(c.judge(&r).reason(), None);
+        r.max_cross_track_m = 5.5;
+        assert_eq!(
+            c.judge(&r).reason().as_deref(),
+            Some("max_cross_track_m 5.5000 > 5")
+        );
         r.outcome = FlightOutcome::Crashed;
-        assert!(c.judge(&r).1.unwrap().starts_with("crashed"));
+        r.outcome_detail = "skids at 0.0 m".into();
+        assert_eq!(
+            c.judge(&r).reason().as_deref(),
+            Some("crashed (skids at 0.0 m)")
+        );
+    }
+
+    const LHS: &str = "name = \"lhs\"\nseed = 20261213\nruns = 50\nscenario = \"paper/s3\"\nsampling = \"latin_hypercube\"\n[dispersions]\nmass_scale = { dist = \"uniform\", low = 0.8, high = 1.2 }\nizz_scale = { dist = \"truncated_normal\", mean = 1.0, std = 0.1, low = 0.8, high = 1.2 }\ncog_offset_y_m = { dist = \"uniform\", low = -0.05, high = 0.05 }\nwind_from_deg = { dist = \"choice\", values = [0.0, 90.0, 180.0], weights = [1.0, 2.0, 1.0] }\nshear_ref_speed_m_s = { dist = \"fixed\", value = 3.0 }\ngust_east_onset_s = { dist = \"int_range\", low = 10, high = 60 }\nnoise_scale = { dist = \"uniform\", low = 0.5, high = 2.0 }\n";
+    const SOBOL: &str = "name = \"sobol\"\nseed = 99\nruns = 64\nscenario = \"paper/s3\"\nsampling = \"sobol\"\n[dispersions]\nixx_scale = { dist = \"uniform\", low = 0.9, high = 1.1 }\nwind_speed_m_s = { dist = \"uniform\", low = 0.0, high = 5.0 }\nturbulence_w20_m_s = { dist = \"uniform\", low = 0.0, high = 8.0 }\ngust_down_amplitude_m_s = { dist = \"uniform\", low = -3.0, high = 3.0 }\ngust_down_duration_s = { dist = \"uniform\", low = 1.0, high = 4.0 }\ndisturbance_scale = { dist = \"uniform\", low = 0.0, high = 2.0 }\n[faults]\ncount = { dist = \"int_range\", low = 0, high = 3 }\nseverity = { dist = \"uniform\", low = 0.0, high = 0.5 }\nonset_s = { dist = \"uniform\", low = 30.0, high = 150.0 }\nshape = { kind = \"ramp\", duration_s = 5.0 }\n";
+
+    fn fnv(h: &mut u64, bytes: &[u8]) {
+        for b in bytes {
+            *h ^= *b as u64;
+            *h = h.wrapping_mul(0x100_0000_01b3);
+        }
+    }
+
+    /// FNV-1a digests of runs 0..50's (name, value bits) parameters and of
+    /// their scenarios' `Debug` text (every f64 printed round-trip exactly).
+    fn digests(c: &Campaign) -> (u64, u64) {
+        let (mut hp, mut hs) = (0xcbf2_9ce4_8422_2325u64, 0xcbf2_9ce4_8422_2325u64);
+        for i in 0..50 {
+            let r = c.run(i);
+            for (n, v) in &r.parameters {
+                fnv(&mut hp, n.as_bytes());
+                fnv(&mut hp, &v.to_bits().to_le_bytes());
+            }
+            fnv(&mut hs, format!("{:?}", r.scenario).as_bytes());
+        }
+        (hp, hs)
+    }
+
+    #[test]
+    fn runs_are_bit_identical_to_the_struct_era() {
+        // Recorded from the code before the dispersion table (commit e5a2999).
+        let c = spec(LHS).unwrap();
+        assert_eq!(
+            digests(&c),
+            (0xf98b_45ee_e276_abe8, 0xa259_d0a4_6ca9_8602),
+            "latin hypercube"
+        );
+        let bits = |r: &RunPlan| -> Vec<(&str, u64)> {
+            r.parameters.iter().map(|p| (p.0, p.1.to_bits())).collect()
+        };
+        assert_eq!(
+            bits(&c.run(0)),
+            [
+                ("mass_scale", 0x3ff27cba452b8197),
+                ("izz_scale", 0x3fee6e90783952f2),
+                ("cog_offset_y_m", 0x3f93d2e2c34b44e8),
+                ("wind_from_deg", 0x4056800000000000),
+                ("shear_ref_speed_m_s", 0x4008000000000000),
+                ("gust_east_onset_s", 0x402c000000000000),
+                ("noise_scale", 0x3ff6d6ffb430c537)
+            ]
+        );
+        let c = spec(SOBOL).unwrap();
+        assert_eq!(
+            digests(&c),
+            (0x13e8_91e1_cc66_a4fb, 0x4d16_18d0_8979_0c5a),
+            "sobol"
+        );
+        let r = c.run(0);
+        assert_eq!(
+            bits(&r)[..2],
+            [
+                ("ixx_scale", 0x3fef64518e333334),
+                ("wind_speed_m_s", 0x4011a84e190c0000)
+            ]
+        );
+        // The dispersed faults of run 0 as the old columns held them.
+        assert_eq!(r.faults.failed_rotors(), vec![15, 16, 17]);
+        let b = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            b(r.faults.final_alphas()),
+            [0x3fdddcf5c0e00000, 0x3fd5ebdb0c200000, 0x3fb8077810000000]
+        );
+        assert_eq!(
+            b(r.faults.first_onsets_s()),
+            [0x405de44ae3c00000, 0x4041d03d377c0000, 0x40564505de660000]
+        );
+        assert_eq!(c.run(1).faults.failed_rotors(), vec![4]);
+    }
+
+    fn eq71_base() -> Scenario {
+        let mut s = Scenario::default();
+        s.environment.faults = crate::faults::FaultSchedule::paper_eq71();
+        s
+    }
+
+    fn on(base: Scenario, text: &str) -> Campaign {
+        let spec: CampaignSpec = toml::from_str(text).unwrap();
+        Campaign::new(spec, base).unwrap()
+    }
+
+    #[test]
+    fn rows_describe_the_base_scenarios_faults() {
+        // Eq. 71 over the 220 s loop, no [faults]: every run has the 8 rotors.
+        let c = on(eq71_base(), LHS);
+        for i in 0..50 {
+            let f = c.run(i).faults;
+            assert_eq!(f.failed_rotors(), vec![1, 3, 6, 7, 11, 14, 16, 18]);
+            assert_eq!(
+                f.final_alphas(),
+                vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.6, 0.0]
+            );
+            assert_eq!(
+                f.first_onsets_s(),
+                vec![40.0, 90.0, 90.0, 180.0, 180.0, 140.0, 180.0, 140.0]
+            );
+            assert_eq!(f.events.len(), 9);
+        }
+    }
+
+    const STEP_FAULTS: &str = "name = \"f\"\nseed = 3\nruns = 40\nscenario = \"paper/s3\"\n[faults]\ncount = { dist = \"int_range\", low = 1, high = 2 }\nseverity = { dist = \"uniform\", low = 0.1, high = 0.4 }\nonset_s = { dist = \"uniform\", low = 20.0, high = 200.0 }\n";
+
+    /// The dispersed faults computed independently of `flown`: from the
+    /// sampled events themselves (one step per rotor, ascending).
+    fn dispersed(r: &RunPlan) -> Vec<(usize, f64, f64)> {
+        r.scenario
+            .environment
+            .faults
+            .events
+            .iter()
+            .filter_map(|e| match *e {
+                FaultEvent::Step {
+                    rotor,
+                    start_s,
+                    alpha,
+                } if alpha < 0.45 && alpha > 0.05 => Some((rotor, alpha, start_s)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn replace_describes_only_the_dispersed_faults() {
+        let c = on(eq71_base(), STEP_FAULTS);
+        let plain = spec(STEP_FAULTS).unwrap(); // default base: no faults of its own
+        for i in 0..40 {
+            let r = c.run(i);
+            // The eq. 71 events are gone; what is left is the default base's run.
+            assert_eq!(
+                r.scenario.environment.faults,
+                plain.run(i).scenario.environment.faults
+            );
+            let want = dispersed(&r);
+            assert!(!want.is_empty() && want.len() <= 2);
+            assert_eq!(r.scenario.environment.faults.events.len(), want.len());
+            let got: Vec<(usize, f64, f64)> = r
+                .faults
+                .rotors
+                .iter()
+                .map(|x| (x.rotor, x.final_alpha, x.first_onset_s))
+                .collect();
+            assert_eq!(got, want, "run {i}");
+        }
+    }
+
+    #[test]
+    fn keep_flies_the_union_and_the_later_event_decides() {
+        let keep = format!("{STEP_FAULTS}scenario_faults = \"keep\"\n");
+        let c = on(eq71_base(), &keep);
+        let eq71 = [1, 3, 6, 7, 11, 14, 16, 18];
+        let mut both = 0;
+        for i in 0..40 {
+            let r = c.run(i);
+            let events = &r.scenario.environment.faults.events;
+            // Base events first, then the dispersed ones.
+            assert_eq!(
+                events[..9],
+                crate::faults::FaultSchedule::paper_eq71().events[..]
+            );
+            let extra = dispersed(&r);
+            assert_eq!(events.len(), 9 + extra.len());
+            let mut rotors: Vec<usize> = eq71.to_vec();
+            rotors.extend(extra.iter().map(|x| x.0));
+            rotors.sort_unstable();
+            rotors.dedup();
+            assert_eq!(r.faults.failed_rotors(), rotors, "run {i}");
+            assert_eq!(r.faults.events.len(), events.len());
+            for &(rotor, alpha, onset) in &extra {
+                let d = r.faults.rotors.iter().find(|x| x.rotor == rotor).unwrap();
+                let base = crate::faults::FaultSchedule::paper_eq71().flown(220.0);
+                match base.rotors.iter().find(|x| x.rotor == rotor) {
+                    None => assert_eq!((d.final_alpha, d.first_onset_s), (alpha, onset)),
+                    Some(b) => {
+                        both += 1;
+                        // Faulted by both: the first onset is the earlier one, and
+                        // α at 220 s is set by whichever event started last.
+                        assert_eq!(d.first_onset_s, b.first_onset_s.min(onset));
+                        let last_base_start = events[..9]
+                            .iter()
+                            .filter(|e| e.rotor() == rotor)
+                            .map(FaultEvent::start_s)
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        let want = if onset >= last_base_start {
+                            alpha
+                        } else {
+                            b.final_alpha
+                        };
+                        assert_eq!(d.final_alpha, want, "run {i} rotor {rotor}");
+                    }
+                }
+            }
+        }
+        assert!(both > 0, "no run faulted an eq. 71 rotor twice");
+        // The default is written out as before: no scenario_faults key.
+        let text = toml::to_string(&spec(STEP_FAULTS).unwrap().spec).unwrap();
+        assert!(!text.contains("scenario_faults"), "{text}");
+        let text = toml::to_string(&c.spec).unwrap();
+        assert!(text.contains("scenario_faults = \"keep\""), "{text}");
+    }
+
+    #[test]
+    fn keep_by_hand_on_rotor_6() {
+        // Eq. 71's rotor 6 (ramp 90–140 s to 0.5, step 0.5 at 140 s) plus a
+        // dispersed total loss at 100 s, then at 160 s.
+        for (onset, alpha) in [(100.0, 0.5), (160.0, 0.0)] {
+            let text = format!("name = \"k\"\nseed = 1\nruns = 1\nscenario = \"paper/s3\"\n[faults]\nwhich = {{ sets = [[6]] }}\nonset_s = {{ dist = \"fixed\", value = {onset} }}\nscenario_faults = \"keep\"\n");
+            let r = on(eq71_base(), &text).run(0);
+            let six = &r.faults.rotors[2];
+            assert_eq!(six.rotor, 6);
+            // At 100 s the dispersed loss is overtaken by eq. 71's 140 s step
+            // (α = 0.5 at the end); at 160 s it is the last and α ends at 0.
+            assert_eq!((six.first_onset_s, six.final_alpha), (90.0, alpha));
+            let six_events: Vec<f64> = r
+                .faults
+                .events
+                .iter()
+                .filter(|e| e.rotor() == 6)
+                .map(FaultEvent::start_s)
+                .collect();
+            let mut want = vec![90.0, 140.0, onset];
+            want.sort_by(f64::total_cmp);
+            assert_eq!(six_events, want);
+        }
     }
 }
