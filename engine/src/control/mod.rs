@@ -5,11 +5,14 @@
 pub mod allocation;
 pub mod cancdo;
 pub mod closed_loop;
+pub mod controller;
 pub mod fdd;
+mod flight_loop;
 pub mod navigation;
 pub mod outer;
 pub mod report;
 pub mod safety;
 pub mod scenario;
+mod scorer;
 pub mod timeseries;
 pub mod trajectory;

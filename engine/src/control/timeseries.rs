@@ -5,10 +5,8 @@
 //! interval that ends at its t_s: the estimate made at its start, and the truth
 //! differenced over it.
 
-use nalgebra::{Vector2, Vector4};
-
-use crate::control::cancdo::InnerReference;
-use crate::control::closed_loop::Truth;
+use crate::control::controller::ControlOutput;
+use crate::control::scorer::Scored;
 use crate::control::trajectory::RefSample;
 
 /// Named f64 columns of equal length.
@@ -98,23 +96,16 @@ impl Timeseries {
             .map(|i| self.columns[i].as_slice())
     }
 
-    /// Appends one row (in the order of `names`).
-    #[allow(clippy::too_many_arguments)]
+    /// Appends the row of the control period that starts at `t` (in the
+    /// order of `names`).
     pub(crate) fn push(
         &mut self,
         t: f64,
-        truth: &Truth,
         r: &RefSample,
-        x_ref: &InnerReference,
-        v_c: &Vector4<f64>,
-        v: &Vector4<f64>,
-        u: &[f64],
-        alpha: &[f64],
-        alpha_hat: &[f64],
-        inner_uncertainty: [&Vector4<f64>; 2],
-        outer_uncertainty: [&Vector2<f64>; 2],
-        h: &[f64; 4],
+        out: &ControlOutput<'_>,
+        scored: &Scored<'_>,
     ) {
+        let truth = &scored.truth;
         let mut row = Vec::with_capacity(self.names.len());
         row.push(t);
         row.extend(truth.position.iter());
@@ -122,17 +113,17 @@ impl Timeseries {
         row.extend(truth.velocity.iter());
         row.extend(r.velocity.iter());
         row.extend(truth.euler.iter());
-        row.extend([x_ref.x[0], x_ref.x[1], x_ref.x[2]]);
-        row.extend(v_c.iter());
-        row.extend(v.iter());
-        row.extend(inner_uncertainty[0].iter());
-        row.extend(inner_uncertainty[1].iter());
-        row.extend(outer_uncertainty[0].iter());
-        row.extend(outer_uncertainty[1].iter());
-        row.extend(h.iter());
-        row.extend(u);
-        row.extend(alpha);
-        row.extend(alpha_hat);
+        row.extend(out.attitude_reference_rad.iter());
+        row.extend(out.virtual_command.iter());
+        row.extend(out.virtual_applied.iter());
+        row.extend(scored.inner_uncertainty[0].iter());
+        row.extend(scored.inner_uncertainty[1].iter());
+        row.extend(scored.outer_uncertainty[0].iter());
+        row.extend(scored.outer_uncertainty[1].iter());
+        row.extend(scored.barriers.iter());
+        row.extend(out.thrust_n);
+        row.extend(scored.alpha_true);
+        row.extend(out.alpha_hat);
         debug_assert_eq!(row.len(), self.names.len());
         for (col, value) in self.columns.iter_mut().zip(row) {
             col.push(value);

@@ -1,0 +1,396 @@
+//! The controller as the closed loop sees it ([`Controller`]: one step per
+//! control period, measurement and reference in, rotor throttles out), and the
+//! paper's flight control system as one implementation ([`PaperController`]).
+//!
+//! The paper's step (Fig. 3), in order: vertical navigation → outer loop
+//! (every k-th period, eqs. 66–69) → command filter → FDD on the interval just
+//! flown (Algorithm 1, eq. 52) → inner loop (eq. 36) → allocation (eq. 46) →
+//! safety filter (eq. 65) → throttles.
+
+use nalgebra::{DMatrix, Matrix4, Vector2, Vector3, Vector4};
+use rand::Rng;
+
+use crate::config_error::ConfigError;
+use crate::control::allocation::{AllocationMode, Allocator};
+use crate::control::cancdo::{InnerLoop, InnerMeasurement, InnerReference, NominalModel};
+use crate::control::fdd::{AttitudeRows, Fdd, FddInputs};
+use crate::control::navigation::VerticalFilter;
+use crate::control::outer::{CommandFilter, OuterLoop};
+use crate::control::safety::{FilterOutcome, SafetyConfig, SafetyFilter, SafetyInputs};
+use crate::control::scenario::ControllerConfig;
+use crate::control::trajectory::RefSample;
+use crate::motor;
+use crate::sensors::Measurement;
+use crate::vehicle::Vehicle;
+
+/// A flight controller the closed loop can fly. One value per flight: it
+/// starts in the state of the flight's first period, and [`Controller::step`]
+/// is called once per control period (`controller.inner_rate_hz` of the
+/// scenario), the first time at t = 0.
+pub trait Controller {
+    /// One control period: the sensors' `measurement` and the trajectory's
+    /// `reference`, both at the period's start, in; the rotor throttles held
+    /// over the period (and what the scorer reads) out.
+    fn step(&mut self, measurement: &Measurement, reference: &RefSample) -> ControlOutput<'_>;
+}
+
+/// What a controller hands the loop after one step.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlOutput<'a> {
+    /// Throttle per rotor, held over the period, rotor 1 first \[–\].
+    pub throttle: &'a [f64],
+    /// The rotor thrusts the throttles were made for (scored as control effort) \[N\].
+    pub thrust_n: &'a [f64],
+    /// The attitude reference φ_d, θ_d, ψ_d being tracked (RRMSE(Φ) is scored against it) \[rad\].
+    pub attitude_reference_rad: Vector3<f64>,
+    /// The virtual control asked for, [F_T, τ_x, τ_y, τ_z] \[N, N m\].
+    pub virtual_command: Vector4<f64>,
+    /// The virtual control the thrusts deliver as the controller models it.
+    pub virtual_applied: Vector4<f64>,
+    /// α̂ per rotor, the FDD's estimate (all 1 for a controller without one) \[–\].
+    pub alpha_hat: &'a [f64],
+    /// The uncertainty estimates scored by NMAUEE (eq. 74), if the controller makes them.
+    pub estimates: Option<Estimates>,
+    /// What the safety filter did this period, if there is one.
+    pub safety_filter: Option<FilterOutcome>,
+}
+
+/// A controller's uncertainty estimates for one period, scored against the
+/// truth over the period (eq. 74): U = ẍ − F(ẋ) − B v_applied of the nominal
+/// model, and U_h = p̈_xy − `horizontal_command`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimates {
+    /// Û of the inner loop, rows φ, θ, ψ, z (eq. 74c).
+    pub inner: Vector4<f64>,
+    /// Û_h of the outer loop, north and east \[m/s²\].
+    pub outer: Vector2<f64>,
+    /// u_xy, the horizontal acceleration the outer loop commands \[m/s²\].
+    pub horizontal_command: Vector2<f64>,
+}
+
+/// The paper's controller as every flight of a scenario starts it: built
+/// once, shared by the flights ([`PaperControllerDesign::controller`]).
+#[derive(Debug, Clone)]
+pub struct PaperControllerDesign {
+    config: ControllerConfig,
+    safety: SafetyConfig,
+    nominal: NominalModel,
+    nominal_vehicle: Vehicle,
+    /// G of eq. 42 from the nominal vehicle.
+    g: DMatrix<f64>,
+    /// Rows τ_x, τ_y, τ_z of G per rotor, for the safety filter's torque equalities.
+    torque_rows: Vec<[f64; 3]>,
+    u_max: f64,
+    inner_dt: f64,
+    inner_per_outer: u64,
+    /// Where the outer loop starts: the trajectory's first point, north and east \[m\].
+    start_xy: Vector2<f64>,
+    /// The FDD as every flight starts it.
+    fdd0: Fdd,
+}
+
+impl PaperControllerDesign {
+    /// The controller of `config` and `safety` for the nominal vehicle, with
+    /// G (eq. 42) from the nominal plant (the controller does not know the
+    /// CoG offset), starting at `start_xy` with rotor speeds `omega0`.
+    pub fn new(
+        config: &ControllerConfig,
+        safety: &SafetyConfig,
+        nominal_vehicle: &Vehicle,
+        g: DMatrix<f64>,
+        start_xy: Vector2<f64>,
+        omega0: &[f64],
+    ) -> Result<Self, ConfigError> {
+        let n = nominal_vehicle.rotor_count();
+        let fdd0 = Fdd::new(
+            &config.fdd,
+            &nominal_vehicle.params.motor,
+            n,
+            nominal_vehicle.d_hover,
+            omega0,
+        )
+        .map_err(|e| e.within("controller.fdd"))?;
+        if safety.enabled {
+            SafetyFilter::new(safety, n).map_err(|e| ConfigError::new("safety", e.to_string()))?;
+        }
+        let p = &nominal_vehicle.params;
+        let nominal = NominalModel {
+            mass_kg: p.mass_kg,
+            inertia: [
+                p.inertia.ixx_kg_m2,
+                p.inertia.iyy_kg_m2,
+                p.inertia.izz_kg_m2,
+                p.inertia.ixz_kg_m2,
+            ],
+            gravity_m_s2: p.gravity_m_s2,
+        };
+        Ok(Self {
+            config: config.clone(),
+            safety: safety.clone(),
+            nominal,
+            torque_rows: (0..g.ncols())
+                .map(|j| [g[(1, j)], g[(2, j)], g[(3, j)]])
+                .collect(),
+            g,
+            u_max: config.max_rotor_thrust_fraction * b_max(nominal_vehicle),
+            inner_dt: 1.0 / config.inner_rate_hz,
+            inner_per_outer: (config.inner_rate_hz / config.outer_rate_hz).round() as u64,
+            start_xy,
+            fdd0,
+            nominal_vehicle: nominal_vehicle.clone(),
+        })
+    }
+
+    /// The controller's nominal model (eqs. 25a–b).
+    pub fn nominal(&self) -> NominalModel {
+        self.nominal
+    }
+
+    /// A controller at the start of a flight; the inner loop's ELM centres and
+    /// widths are drawn from `rng` (§4).
+    pub fn controller<R: Rng>(&self, rng: &mut R) -> PaperController<'_> {
+        let c = &self.config;
+        let n = self.g.ncols();
+        let u_nom = vec![self.nominal.mass_kg * self.nominal.gravity_m_s2 / n as f64; n];
+        PaperController {
+            design: self,
+            inner: InnerLoop::new(&c.inner, self.nominal, rng),
+            outer: OuterLoop::new(&c.outer, c.outer_law, self.start_xy, Vector2::zeros()),
+            phi_filter: CommandFilter::new(0.0, c.outer.filter_zeta, c.outer.filter_omega_n),
+            theta_filter: CommandFilter::new(0.0, c.outer.filter_zeta, c.outer.filter_omega_n),
+            fdd: self.fdd0.clone(),
+            vertical_nav: VerticalFilter::new(&c.navigation),
+            allocator: Allocator::new(self.g.clone(), c.min_rotor_thrust_n, self.u_max),
+            // Checked in `new`; built per flight because the solver keeps per-flight state.
+            filter: if self.safety.enabled {
+                SafetyFilter::new(&self.safety, n).ok()
+            } else {
+                None
+            },
+            ones: vec![1.0; n],
+            u_min: vec![c.min_rotor_thrust_n; n],
+            u_max: vec![self.u_max; n],
+            u: u_nom.clone(),
+            u_nom,
+            throttle: vec![0.0; n],
+            phi_att: DMatrix::zeros(4, n),
+            prev: None,
+            period: 0,
+        }
+    }
+}
+
+/// The paper's controller during one flight (see the module doc for the order
+/// of its parts).
+#[derive(Debug)]
+pub struct PaperController<'a> {
+    design: &'a PaperControllerDesign,
+    inner: InnerLoop,
+    outer: OuterLoop,
+    phi_filter: CommandFilter,
+    theta_filter: CommandFilter,
+    fdd: Fdd,
+    vertical_nav: VerticalFilter,
+    allocator: Allocator,
+    filter: Option<SafetyFilter>,
+    /// L̂ = I for static allocation.
+    ones: Vec<f64>,
+    u_min: Vec<f64>,
+    u_max: Vec<f64>,
+    /// The allocation's thrusts, and the commanded ones after the safety filter \[N\].
+    u_nom: Vec<f64>,
+    u: Vec<f64>,
+    throttle: Vec<f64>,
+    /// B G diag(u), the FDD's attitude regressor (eq. 52).
+    phi_att: DMatrix<f64>,
+    prev: Option<Previous>,
+    /// Control periods stepped so far.
+    period: u64,
+}
+
+/// What the previous control period left for this one.
+#[derive(Debug, Clone, Copy)]
+struct Previous {
+    /// B(x) (eq. 25b) at the measured attitude, as the inner loop formed it for its command.
+    b_meas: Matrix4<f64>,
+    x_dot_meas: Vector4<f64>,
+    v_applied: Vector4<f64>,
+    u_hat: Vector4<f64>,
+}
+
+impl Controller for PaperController<'_> {
+    fn step(&mut self, meas: &Measurement, r: &RefSample) -> ControlOutput<'_> {
+        let d = self.design;
+        let c = &d.config;
+        let inner_dt = d.inner_dt;
+        let k = self.period;
+        self.period += 1;
+        // Outer loop (eqs. 66–69).
+        if k % d.inner_per_outer == 0 {
+            let outer_dt = inner_dt * d.inner_per_outer as f64;
+            self.outer.update(
+                meas.position_ned_m,
+                meas.velocity_ned_m_s,
+                r.position,
+                r.velocity,
+                r.acceleration,
+                meas.euler_rad.z,
+                d.nominal.mass_kg,
+                d.nominal.gravity_m_s2,
+                if k == 0 { 0.0 } else { outer_dt },
+            );
+        }
+        let cmd = self.outer.attitude_command;
+        let (phi_filter, theta_filter) = (&mut self.phi_filter, &mut self.theta_filter);
+        let x_ref = InnerReference {
+            x: Vector4::new(phi_filter.x, theta_filter.x, r.yaw, r.position.z),
+            x_dot: Vector4::new(
+                phi_filter.x_dot,
+                theta_filter.x_dot,
+                r.yaw_rate,
+                r.velocity.z,
+            ),
+            x_ddot: Vector4::new(
+                phi_filter.x_ddot(cmd.x),
+                theta_filter.x_ddot(cmd.y),
+                r.yaw_acceleration,
+                r.acceleration.z,
+            ),
+        };
+        // The filtered attitude reference advances to the next period with the command held.
+        phi_filter.step(cmd.x, inner_dt);
+        theta_filter.step(cmd.y, inner_dt);
+        let r_meas = crate::rigid_body::attitude_from_euler(
+            meas.euler_rad.x,
+            meas.euler_rad.y,
+            meas.euler_rad.z,
+        );
+        // z̈ over the interval just flown as the inner loop models it (eq. 24's
+        // fourth row with Û_z, eq. 74c), for the vertical navigation filter.
+        let z_accel = self.prev.as_ref().map_or(0.0, |p| {
+            let model = d.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied + p.u_hat;
+            model[3]
+        });
+        let (z_m, z_rate_m_s) = self.vertical_nav.update(
+            z_accel,
+            inner_dt,
+            meas.position_ned_m.z,
+            meas.velocity_ned_m_s.z,
+        );
+        let inner_meas = InnerMeasurement {
+            euler_rad: meas.euler_rad,
+            body_rates_rad_s: meas.body_rates_rad_s,
+            velocity_b_m_s: r_meas.inverse_transform_vector(&meas.velocity_ned_m_s),
+            z_m,
+            z_rate_m_s,
+        };
+        let x_dot_meas = inner_meas.x_dot();
+        // FDD (Algorithm 1) on the interval just flown with the previous commands u.
+        // Eq. 52: the attitude rows are B G diag(u_c) and ẍ − F(ẋ), with ẍ the
+        // measured ẋ differenced over the interval (ẋ and u of its start).
+        let (phi_att, u) = (&mut self.phi_att, &self.u);
+        let y_att = self.prev.as_ref().map(|p| {
+            // Column j: (B G)_ij = Σ_k B_ik G_kj summed in k's order (as
+            // nalgebra's product does it), times u_j.
+            let b = &p.b_meas;
+            for ((phi, g), &uj) in phi_att
+                .as_mut_slice()
+                .chunks_exact_mut(4)
+                .zip(d.g.as_slice().chunks_exact(4))
+                .zip(u.iter())
+            {
+                for (i, f) in phi.iter_mut().enumerate() {
+                    let mut bg = b[(i, 0)] * g[0];
+                    bg += b[(i, 1)] * g[1];
+                    bg += b[(i, 2)] * g[2];
+                    bg += b[(i, 3)] * g[3];
+                    *f = bg * uj;
+                }
+            }
+            (x_dot_meas - p.x_dot_meas) / inner_dt - d.nominal.f(&p.x_dot_meas)
+        });
+        self.fdd.update(&FddInputs {
+            dt_s: inner_dt,
+            rotor_speed_rad_s: &meas.rotor_speed_rad_s,
+            current_a: &meas.current_a,
+            attitude_rows: y_att.map(|target| AttitudeRows {
+                regressor: &self.phi_att,
+                target,
+            }),
+        });
+        let alpha_alloc: &[f64] = match c.allocation {
+            AllocationMode::Dynamic => self.fdd.alpha_hat(),
+            AllocationMode::Static => &self.ones,
+        };
+        // Inner loop (eq. 36), allocation (eq. 46), safety filter (eq. 65).
+        let v_c = self.inner.command(&inner_meas, &x_ref);
+        // Rotors only push: a negative thrust demand is allocated as zero (the
+        // shortfall shows up in v − v_c, which the MTE of eq. 33 accounts for).
+        let mut v_alloc = v_c;
+        v_alloc[0] = v_alloc[0].max(0.0);
+        self.allocator
+            .allocate(&v_alloc, alpha_alloc, &mut self.u_nom);
+        self.u.copy_from_slice(&self.u_nom);
+        let u_hat = self.inner.uncertainty_estimate();
+        let d_h = self.outer.disturbance_estimate();
+        let safety_filter = self.filter.as_mut().map(|f| {
+            f.filter(
+                &SafetyInputs {
+                    position_ned: meas.position_ned_m,
+                    velocity_ned: meas.velocity_ned_m_s,
+                    ref_position_ned: r.position,
+                    ref_velocity_ned: r.velocity,
+                    ref_acceleration_ned: r.acceleration,
+                    euler_rad: meas.euler_rad,
+                    mass_kg: d.nominal.mass_kg,
+                    gravity_m_s2: d.nominal.gravity_m_s2,
+                    uncertainty_ned: Vector3::new(d_h.x, d_h.y, u_hat[3]),
+                    alpha_hat: self.fdd.alpha_hat(),
+                    u_nom: &self.u_nom,
+                    u_min: &self.u_min,
+                    u_max: &self.u_max,
+                    torque_rows: &d.torque_rows,
+                },
+                &mut self.u,
+            )
+            .outcome
+        });
+        let v_applied = self.allocator.virtual_control(alpha_alloc, &self.u);
+        self.inner.advance(&v_applied, inner_dt);
+        let motor_params = &d.nominal_vehicle.params.motor;
+        for (throttle, &u) in self.throttle.iter_mut().zip(&self.u) {
+            *throttle = motor::throttle_for_thrust(
+                motor_params,
+                u,
+                d.nominal_vehicle.b_hover,
+                d.nominal_vehicle.d_hover,
+            );
+        }
+        self.prev = Some(Previous {
+            b_meas: self.inner.input_matrix(),
+            x_dot_meas,
+            v_applied,
+            u_hat,
+        });
+        ControlOutput {
+            throttle: &self.throttle,
+            thrust_n: &self.u,
+            attitude_reference_rad: Vector3::new(x_ref.x[0], x_ref.x[1], x_ref.x[2]),
+            virtual_command: v_c,
+            virtual_applied: v_applied,
+            alpha_hat: self.fdd.alpha_hat(),
+            estimates: Some(Estimates {
+                inner: u_hat,
+                outer: d_h,
+                horizontal_command: self.outer.u_xy,
+            }),
+            safety_filter,
+        }
+    }
+}
+
+/// The current-limited steady thrust of one rotor in static hover \[N\].
+fn b_max(v: &Vehicle) -> f64 {
+    let w = motor::max_steady_speed(&v.params.motor, v.d_hover);
+    v.b_hover * w * w
+}
