@@ -2,9 +2,10 @@
 //! them, with bit-identical results.
 //!
 //! The portable x86-64 build vectorises with 2-wide SSE2. The same code
-//! compiled for AVX2 (Intel since 2013, AMD since 2015) flies an S3 flight
-//! faster (README, Speed). Rust never contracts `a * b + c` into a fused
-//! multiply-add nor reorders floating-point operations, so both builds
+//! compiled for AVX2 (Intel since 2013, AMD since 2015) runs these kernels
+//! on 4-wide vectors (the measured gain is in docs/performance.md). Rust
+//! never contracts `a * b + c` into a fused multiply-add nor reorders
+//! floating-point operations, so both builds
 //! perform the same IEEE operations in the same order and return the same
 //! bits; libm is the same shared library either way. Each kernel's tests run
 //! it both ways and compare the bits.

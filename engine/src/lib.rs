@@ -23,6 +23,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bench_cases;
 pub mod campaign;
 pub mod config_error;
 pub mod control;

@@ -913,40 +913,4 @@ mod tests {
         );
         assert!(toml::from_str::<C>(r#"m = ["halton"]"#).is_err());
     }
-
-    /// `cargo test --release -p gauntlet-engine campaign::sampling -- --ignored --nocapture`
-    #[test]
-    #[ignore = "timing report, not a check"]
-    fn cost_per_point_dims_16() {
-        for method in [
-            SamplingMethod::MonteCarlo,
-            SamplingMethod::LatinHypercube,
-            SamplingMethod::Sobol,
-        ] {
-            let runs = 50_000;
-            let plan = SamplingPlan::new(method, 3, runs, 16).unwrap();
-            let mut buf = [0.0; 16];
-            let mut acc = 0.0;
-            let t = std::time::Instant::now();
-            for rep in 0..4 {
-                for i in 0..runs {
-                    plan.point(std::hint::black_box(i), &mut buf);
-                    acc += buf[rep];
-                }
-            }
-            let ns = t.elapsed().as_nanos() as f64 / (4 * runs) as f64;
-            println!("{method:?}: {ns:.0} ns per 16-D point (checksum {acc:.3})");
-            let run_t = std::time::Instant::now();
-            let mut s = 0u64;
-            for i in 0..1_000_000 {
-                s ^= run_seed(3, std::hint::black_box(i));
-            }
-            if method == SamplingMethod::Sobol {
-                println!(
-                    "run_seed: {:.1} ns ({s})",
-                    run_t.elapsed().as_nanos() as f64 / 1e6
-                );
-            }
-        }
-    }
 }

@@ -23,14 +23,13 @@ const NN_STATE_INPUTS: usize = 9;
 ///
 /// The paper feeds v itself. At a 100 Hz control period that is an algebraic
 /// loop v → Ŵᵀμ(ξ(v)) → v through one period's delay, and it limit-cycles:
-/// in S1 at 40–50 s F_T alternates between ≈ 700 N and ≈ 3800 N every period
-/// (the motors cannot follow, so the true U alternates with it). With sensor
-/// noise v is also the network's noisiest input (it carries the position and
-/// rate noise times the gains K, ≈ 10 % of m g in S3). Measured in S3 (seed 0,
-/// with the vertical navigation filter): `raw` NMAUEE(U) 26.6 %, RRMSE(Φ)
-/// 1.42 %; `motor_lag` 26.9 %, 1.52 %; `none` 24.0 %, 1.36 %, MAE(z) 0.086 m
-/// vs 0.113 m — lower NMAUEE, RRMSE(Φ) and MAE(z) on every seed 0–4, so
-/// `none` is the default (a deviation from eq. 27, README "Choices"). Its cost:
+/// F_T alternates between a low and a high value every period (the motors
+/// cannot follow, so the true U alternates with it). With sensor noise v is
+/// also the network's noisiest input (it carries the position and rate noise
+/// times the gains K). Compared in S3, `none` gives lower NMAUEE(U),
+/// RRMSE(Φ) and MAE(z) than `raw` and `motor_lag` (docs/performance.md has
+/// the figures), so it is the default (a deviation from eq. 27, README
+/// "Choices"). Its cost:
 /// a state-only network cannot model the control-dependent effect of a fault
 /// the allocation ignores, so static allocation (Table 4 SCA) loses the vehicle
 /// on some seeds.
@@ -67,9 +66,8 @@ pub struct InnerLoopGains {
     pub k_d: f64,
     /// σ_W of the e-modification (eq. 39a). Not in Table 1 (ours): 0.02. The
     /// weights settle near |μ|/σ_W at most; smaller values let the network
-    /// carry more of U (NMAUEE fell from 44 % at 0.5 to 32 % at 0.02 in S3,
-    /// measured before the navigation filter and the state-only network input)
-    /// while the noise-driven leakage still keeps Ŵ bounded.
+    /// carry more of U (a lower NMAUEE) while the noise-driven leakage still
+    /// keeps Ŵ bounded.
     pub sigma_w: f64,
     /// σ_DM of the e-modification (eq. 39b). Not in Table 1 (ours): 0.5; eq.
     /// 39b settles at D̂_M ≈ 1/σ_DM when |e_c| ≫ ε_e, so this bounds D̂_M near 2.

@@ -79,9 +79,8 @@ pub struct FddConfig {
     /// the sensor's 1σ). R is the speed *sensor's* noise, known to a small
     /// factor; after an abrupt fault eq. 50d reads the model mismatch in the
     /// residual as sensor noise, R grows, the gain shrinks, the residual grows,
-    /// and the filter stops listening to its measurement (seen without the
-    /// ceiling: ω̂ drifting from 208 to 37 rad/s within 5 s of α → 0, with
-    /// √R ≈ 14 rad/s). The ceiling leaves that mismatch to Q (eq. 50e).
+    /// and the filter stops listening to its measurement (ω̂ drifts away from
+    /// the measured speed). The ceiling leaves that mismatch to Q (eq. 50e).
     pub r_ceiling_speed_rad_s: f64,
     /// n0 in N(0) = n0 I (eq. 54) \[s⁴/rad², the inverse square of ȳ's unit\]
     /// (default 1e-7). N is the covariance of α̂ per unit ȳ variance, so 1/n0 is
@@ -90,8 +89,8 @@ pub struct FddConfig {
     /// ≈ 67 steps, so its steady N_jj ≈ (1 − λ_f)/(k2 d̄ ω²)² ≈ 1.6e-7: n0 = 1e-7
     /// makes the prior "healthy at take-off" worth one memory length of data,
     /// decaying as λ_f^k, which rides out the aEKFs' first-second transient
-    /// (with n0 = 1 the first noisy drag estimates went straight into α̂, down
-    /// to 0.7 on healthy rotors in the first 50 ms).
+    /// (a weak prior, n0 ≫ 1e-7, lets the first noisy drag estimates go
+    /// straight into α̂ and pull healthy rotors' α̂ well below 1).
     pub rls_n0: f64,
     /// Wind-up guard: upper bound on each diagonal entry of N (eq. 54), same unit
     /// as `rls_n0` (default 1e-3; this also bounds trace N ≤ N_R · rls_n_max).

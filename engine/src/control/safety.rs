@@ -1590,42 +1590,6 @@ mod tests {
         assert_send::<SafetyFilter>();
     }
 
-    /// Cost per step (run with `--ignored --nocapture`).
-    #[test]
-    #[ignore]
-    fn bench_filter_cost() {
-        let cfg = paper_cfg();
-        let mut f = filter_new(&cfg);
-        let mut u = vec![0.0; N];
-        let cases = [ceiling_case(), descent_case()];
-        let inactive = base_case();
-        let reps = 20_000;
-        let t = std::time::Instant::now();
-        let mut iters = 0;
-        for k in 0..reps {
-            let s = f.filter(&cases[k % 2].inputs(), &mut u);
-            assert_eq!(s.outcome, FilterOutcome::Solved);
-            iters += s.iterations;
-        }
-        let active_us = t.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        let t = std::time::Instant::now();
-        for _ in 0..reps * 10 {
-            let s = f.filter(std::hint::black_box(&inactive.inputs()), &mut u);
-            assert_eq!(s.outcome, FilterOutcome::Inactive);
-        }
-        let inactive_us = t.elapsed().as_secs_f64() / (reps * 10) as f64 * 1e6;
-        let t = std::time::Instant::now();
-        for _ in 0..200 {
-            std::hint::black_box(filter_new(&cfg));
-        }
-        let new_us = t.elapsed().as_secs_f64() / 200.0 * 1e6;
-        eprintln!(
-            "N = {N}: active solve {active_us:.1} µs ({:.1} iterations), inactive check \
-             {inactive_us:.2} µs, new() {new_us:.0} µs",
-            iters as f64 / reps as f64
-        );
-    }
-
     #[test]
     fn preserving_torques_changes_only_the_thrust() {
         // The DESIGN.md layout's G; the ceiling case needs less thrust. With the
