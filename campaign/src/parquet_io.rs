@@ -1,0 +1,1246 @@
+//! Campaign part files: `RunRow`s as Parquet, one row per run.
+//!
+//! A part file is plain Parquet (Snappy, Arrow schema embedded) that polars,
+//! pyarrow or DuckDB read with no Gauntlet code. Its columns, in order:
+//!
+//! 1. `campaign_id`, `run_index`, `seed`;
+//! 2. one non-null `Float64` column per sampled parameter, named by it, in
+//!    campaign order;
+//! 3. the fault, variant and outcome columns, then every `FlightReport`
+//!    field under its own name (nullable: null when the run panicked and has
+//!    no report), and last `wall_time_ms`.
+//!
+//! [`HEAD_COLUMNS`] and [`TAIL_COLUMNS`] are the one source of truth: they
+//! drive the schema, the writer, the reader and [`schema_doc`].
+//! `FlightReport::outcome` is not written (it equals the row's `outcome`);
+//! the reader rebuilds it from that column.
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{anyhow, bail, Context};
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array,
+    UInt64Array,
+};
+use arrow_schema::{DataType, Field, Schema};
+use gauntlet_engine::control::report::{FlightOutcome, FlightReport};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::{ArrowWriter, ProjectionMask};
+use parquet::basic::Compression;
+use parquet::file::properties::WriterProperties;
+
+use crate::row::RunRow;
+
+/// How one fixed column is read from and written into a `RunRow`. The Arrow
+/// type and the nullability follow from the variant.
+#[derive(Clone, Copy)]
+pub enum Access {
+    /// Utf8, not null.
+    Str(fn(&RunRow) -> &str, fn(&mut RunRow, String)),
+    /// Utf8, nullable.
+    OptStr(fn(&RunRow) -> Option<&str>, fn(&mut RunRow, Option<String>)),
+    /// UInt64, not null.
+    U64(fn(&RunRow) -> u64, fn(&mut RunRow, u64)),
+    /// UInt32, not null.
+    U32(fn(&RunRow) -> u32, fn(&mut RunRow, u32)),
+    /// Boolean, not null.
+    Bool(fn(&RunRow) -> bool, fn(&mut RunRow, bool)),
+    /// Float64, not null.
+    F64(fn(&RunRow) -> f64, fn(&mut RunRow, f64)),
+    /// List<UInt32>, not null (may be empty).
+    ListU32(fn(&RunRow) -> &[u32], fn(&mut RunRow, Vec<u32>)),
+    /// List<Float64>, not null (may be empty).
+    ListF64(fn(&RunRow) -> &[f64], fn(&mut RunRow, Vec<f64>)),
+    /// A `FlightReport` f64: Float64, null without a report.
+    ReportF64(fn(&FlightReport) -> f64, fn(&mut FlightReport, f64)),
+    /// A `FlightReport` `Option<f64>`: Float64, null without a report or when None.
+    ReportOptF64(
+        fn(&FlightReport) -> Option<f64>,
+        fn(&mut FlightReport, Option<f64>),
+    ),
+    /// A `FlightReport` u32: UInt32, null without a report.
+    ReportU32(fn(&FlightReport) -> u32, fn(&mut FlightReport, u32)),
+    /// A `FlightReport` u64: UInt64, null without a report.
+    ReportU64(fn(&FlightReport) -> u64, fn(&mut FlightReport, u64)),
+    /// A `FlightReport` String: Utf8, null without a report.
+    ReportStr(fn(&FlightReport) -> &str, fn(&mut FlightReport, String)),
+}
+
+impl Access {
+    /// The column's Arrow type.
+    fn data_type(&self) -> DataType {
+        match self {
+            Self::Str(..) | Self::OptStr(..) | Self::ReportStr(..) => DataType::Utf8,
+            Self::U64(..) | Self::ReportU64(..) => DataType::UInt64,
+            Self::U32(..) | Self::ReportU32(..) => DataType::UInt32,
+            Self::Bool(..) => DataType::Boolean,
+            Self::F64(..) | Self::ReportF64(..) | Self::ReportOptF64(..) => DataType::Float64,
+            Self::ListU32(..) => list_of(DataType::UInt32),
+            Self::ListF64(..) => list_of(DataType::Float64),
+        }
+    }
+
+    /// Whether the column may hold nulls.
+    fn nullable(&self) -> bool {
+        !matches!(
+            self,
+            Self::Str(..)
+                | Self::U64(..)
+                | Self::U32(..)
+                | Self::Bool(..)
+                | Self::F64(..)
+                | Self::ListU32(..)
+                | Self::ListF64(..)
+        )
+    }
+
+    /// The Arrow type as documented (with nullability).
+    fn type_name(&self) -> &'static str {
+        match self {
+            Self::Str(..) => "Utf8",
+            Self::OptStr(..) | Self::ReportStr(..) => "Utf8 (nullable)",
+            Self::U64(..) => "UInt64",
+            Self::ReportU64(..) => "UInt64 (nullable)",
+            Self::U32(..) => "UInt32",
+            Self::ReportU32(..) => "UInt32 (nullable)",
+            Self::Bool(..) => "Boolean",
+            Self::F64(..) => "Float64",
+            Self::ReportF64(..) | Self::ReportOptF64(..) => "Float64 (nullable)",
+            Self::ListU32(..) => "List<UInt32>",
+            Self::ListF64(..) => "List<Float64>",
+        }
+    }
+
+    /// A `FlightReport` column whose nulls mean "no report" (every report
+    /// column except the `Option` ones).
+    fn is_required_report_column(&self) -> bool {
+        matches!(
+            self,
+            Self::ReportF64(..) | Self::ReportU32(..) | Self::ReportU64(..) | Self::ReportStr(..)
+        )
+    }
+}
+
+/// One fixed column: its name, how it maps to a `RunRow`, what it means.
+#[derive(Clone, Copy)]
+pub struct Column {
+    /// Column name (snake_case).
+    pub name: &'static str,
+    /// Accessors; also fix the Arrow type and nullability.
+    pub access: Access,
+    /// Meaning and unit.
+    pub doc: &'static str,
+}
+
+/// The Arrow type of a parameter column.
+pub const PARAMETER_TYPE: &str = "Float64";
+
+fn list_of(item: DataType) -> DataType {
+    // The item field as arrow-rs's list builders make it ("item", nullable),
+    // which is also what pyarrow and polars expect.
+    DataType::List(Arc::new(Field::new("item", item, true)))
+}
+
+macro_rules! report_col {
+    ($variant:ident, $field:ident, $doc:literal) => {
+        Column {
+            name: stringify!($field),
+            access: Access::$variant(|r| r.$field, |r, v| r.$field = v),
+            doc: $doc,
+        }
+    };
+}
+
+/// The columns before the parameter columns, in order.
+pub const HEAD_COLUMNS: &[Column] = &[
+    Column {
+        name: "campaign_id",
+        access: Access::Str(|r| r.campaign_id.as_str(), |r, v| r.campaign_id = v),
+        doc: "the campaign's id (its directory name)",
+    },
+    Column {
+        name: "run_index",
+        access: Access::U64(|r| r.run_index, |r, v| r.run_index = v),
+        doc: "run index, 0-based, unique within the campaign",
+    },
+    Column {
+        name: "seed",
+        access: Access::U64(|r| r.seed, |r, v| r.seed = v),
+        doc: "the run's flight seed (from the campaign seed and the index)",
+    },
+];
+
+/// The columns after the parameter columns, in order. The `FlightReport`
+/// columns (from `mae_x_m` to `sim_time_s`) are in the struct's field order,
+/// without `outcome` (the row's own `outcome` column holds it).
+pub const TAIL_COLUMNS: &[Column] = &[
+    Column {
+        name: "fault_count",
+        access: Access::U32(|r| r.fault_count, |r, v| r.fault_count = v),
+        doc: "how many rotors were failed",
+    },
+    Column {
+        name: "failed_rotors",
+        access: Access::ListU32(|r| r.failed_rotors.as_slice(), |r, v| r.failed_rotors = v),
+        doc: "which rotors were failed (1-based, ascending)",
+    },
+    Column {
+        name: "fault_severities",
+        access: Access::ListF64(|r| r.fault_severities.as_slice(), |r, v| r.fault_severities = v),
+        doc: "effectiveness of each failed rotor after its fault (0 = dead, 1 = healthy)",
+    },
+    Column {
+        name: "fault_onsets_s",
+        access: Access::ListF64(|r| r.fault_onsets_s.as_slice(), |r, v| r.fault_onsets_s = v),
+        doc: "onset of each fault [s]",
+    },
+    Column {
+        name: "variant",
+        access: Access::Str(|r| r.variant.as_str(), |r, v| r.variant = v),
+        doc: "controller variant",
+    },
+    Column {
+        name: "outcome",
+        access: Access::Str(|r| r.outcome.as_str(), |r, v| r.outcome = v),
+        doc: "completed, diverged, crashed, left_envelope, or panicked",
+    },
+    Column {
+        name: "success",
+        access: Access::Bool(|r| r.success, |r, v| r.success = v),
+        doc: "met every success criterion",
+    },
+    Column {
+        name: "failure_reason",
+        access: Access::OptStr(|r| r.failure_reason.as_deref(), |r, v| r.failure_reason = v),
+        doc: "the first criterion missed, or the panic message; null on success",
+    },
+    report_col!(ReportF64, mae_x_m, "MAE of x (eq. 73a) [m]; null if the run panicked (all report columns)"),
+    report_col!(ReportF64, mae_y_m, "MAE of y [m]"),
+    report_col!(ReportF64, mae_z_m, "MAE of z [m]"),
+    report_col!(ReportF64, rmse_pos_m, "RMSE of the position error (eq. 73b) [m]"),
+    report_col!(ReportF64, rrmse_att_pct, "RRMSE of (phi, theta, psi) against the desired attitude (eq. 73c) [%]"),
+    report_col!(ReportF64, rrmse_pos_pct, "RRMSE of the position against p_d (eq. 73c) [%]"),
+    report_col!(ReportF64, nmauee_inner_pct, "NMAUEE of the inner loop's U-hat against the plant's true U (eqs. 73d, 74) [%]"),
+    report_col!(ReportF64, nmauee_outer_pct, "NMAUEE of the ESO's U-hat_h against the true horizontal disturbance [%]"),
+    report_col!(ReportF64, control_effort_n, "control effort of the rotor thrust commands (eq. 75) [N]"),
+    report_col!(ReportF64, fdd_mae, "mean |alpha-hat_j - alpha_j| over the flight and the rotors"),
+    report_col!(ReportOptF64, fdd_detect_s, "worst time from a fault's onset until |alpha-hat_j - alpha_j| < 0.2 [s]; null without faults; an undetected fault counts the rest of the flight"),
+    report_col!(ReportU32, fdd_undetected, "faults never detected within 0.2 before the flight ended"),
+    report_col!(ReportF64, fdd_false_alarm_s, "time a healthy rotor was estimated below 0.8, outside the 2 s after any fault [s]"),
+    report_col!(ReportF64, h1_min, "minimum of h1 (cross-track corridor, eq. 60a) [m^2]"),
+    report_col!(ReportF64, h2_min, "minimum of h2 (altitude ceiling, eq. 60b) [m]"),
+    report_col!(ReportF64, h3_min, "minimum of h3 (climb-rate limit, eq. 60c) [m/s]"),
+    report_col!(ReportF64, h4_min, "minimum of h4 (descent-rate limit, eq. 60d) [m/s]"),
+    report_col!(ReportF64, h1_violation_s, "time with h1 < 0 [s]"),
+    report_col!(ReportF64, h2_violation_s, "time with h2 < 0 [s]"),
+    report_col!(ReportF64, h3_violation_s, "time with h3 < 0 [s]"),
+    report_col!(ReportF64, h4_violation_s, "time with h4 < 0 [s]"),
+    report_col!(ReportF64, max_cross_track_m, "largest cross-track error |P_perp (p - p_d)| [m]"),
+    report_col!(ReportU64, qp_solves, "QPs solved by the safety filter (active steps)"),
+    report_col!(ReportU64, qp_infeasible, "QPs that were infeasible or failed (u_nom applied)"),
+    Column {
+        name: "outcome_detail",
+        access: Access::ReportStr(|r| r.outcome_detail.as_str(), |r, v| r.outcome_detail = v),
+        doc: "what ended the flight, for anything but completed (e.g. \"tilt 93.1\"); empty when completed",
+    },
+    report_col!(ReportF64, sim_time_s, "simulated time flown [s]"),
+    Column {
+        name: "wall_time_ms",
+        access: Access::F64(|r| r.wall_time_ms, |r, v| r.wall_time_ms = v),
+        doc: "wall time of the flight [ms]",
+    },
+];
+
+/// Every column of a part file as `(name, Arrow type, meaning/unit)`, in
+/// file order. The parameter columns appear as one entry named `<parameter>`.
+pub fn schema_doc() -> Vec<(String, &'static str, &'static str)> {
+    let fixed = |c: &Column| (c.name.to_string(), c.access.type_name(), c.doc);
+    HEAD_COLUMNS
+        .iter()
+        .map(fixed)
+        .chain(std::iter::once((
+            "<parameter>".to_string(),
+            PARAMETER_TYPE,
+            "one column per sampled parameter, named by it, in campaign order",
+        )))
+        .chain(TAIL_COLUMNS.iter().map(fixed))
+        .collect()
+}
+
+/// Whether `name` is one of the fixed column names (a parameter may not use it).
+pub fn is_reserved_column(name: &str) -> bool {
+    fixed_columns().any(|c| c.name == name)
+}
+
+fn fixed_columns() -> impl Iterator<Item = &'static Column> {
+    HEAD_COLUMNS.iter().chain(TAIL_COLUMNS.iter())
+}
+
+/// The parameter names of the part, checked: unique, not a fixed name, the
+/// same (and in the same order) in every row.
+fn parameter_names(rows: &[RunRow]) -> anyhow::Result<Vec<String>> {
+    let Some(first) = rows.first() else {
+        return Ok(Vec::new());
+    };
+    let names: Vec<String> = first.parameters.iter().map(|(n, _)| n.clone()).collect();
+    let mut seen = HashSet::new();
+    for n in &names {
+        if is_reserved_column(n) {
+            bail!("parameter column {n:?} collides with a fixed column of the same name");
+        }
+        if n.is_empty() {
+            bail!("a parameter column has an empty name");
+        }
+        if !seen.insert(n.as_str()) {
+            bail!("parameter column {n:?} appears twice");
+        }
+    }
+    for row in rows {
+        let same = row.parameters.len() == names.len()
+            && row.parameters.iter().zip(&names).all(|((a, _), b)| a == b);
+        if !same {
+            bail!(
+                "run {} has parameters {:?}, not {:?} like run {}",
+                row.run_index,
+                row.parameters
+                    .iter()
+                    .map(|(n, _)| n.as_str())
+                    .collect::<Vec<_>>(),
+                names,
+                first.run_index
+            );
+        }
+    }
+    Ok(names)
+}
+
+fn fixed_array(access: &Access, rows: &[RunRow]) -> ArrayRef {
+    fn rep(r: &RunRow) -> Option<&FlightReport> {
+        r.report.as_ref()
+    }
+    match *access {
+        Access::Str(get, _) => Arc::new(StringArray::from_iter_values(rows.iter().map(get))),
+        Access::OptStr(get, _) => Arc::new(rows.iter().map(get).collect::<StringArray>()),
+        Access::U64(get, _) => Arc::new(UInt64Array::from_iter_values(rows.iter().map(get))),
+        Access::U32(get, _) => Arc::new(UInt32Array::from_iter_values(rows.iter().map(get))),
+        Access::Bool(get, _) => {
+            Arc::new(BooleanArray::from(rows.iter().map(get).collect::<Vec<_>>()))
+        }
+        Access::F64(get, _) => Arc::new(Float64Array::from_iter_values(rows.iter().map(get))),
+        Access::ListU32(get, _) => Arc::new(ListArray::from_iter_primitive::<UInt32Type, _, _>(
+            rows.iter().map(|r| Some(get(r).iter().copied().map(Some))),
+        )),
+        Access::ListF64(get, _) => Arc::new(ListArray::from_iter_primitive::<Float64Type, _, _>(
+            rows.iter().map(|r| Some(get(r).iter().copied().map(Some))),
+        )),
+        Access::ReportF64(get, _) => Arc::new(
+            rows.iter()
+                .map(|r| rep(r).map(get))
+                .collect::<Float64Array>(),
+        ),
+        Access::ReportOptF64(get, _) => Arc::new(
+            rows.iter()
+                .map(|r| rep(r).and_then(get))
+                .collect::<Float64Array>(),
+        ),
+        Access::ReportU32(get, _) => Arc::new(
+            rows.iter()
+                .map(|r| rep(r).map(get))
+                .collect::<UInt32Array>(),
+        ),
+        Access::ReportU64(get, _) => Arc::new(
+            rows.iter()
+                .map(|r| rep(r).map(get))
+                .collect::<UInt64Array>(),
+        ),
+        Access::ReportStr(get, _) => Arc::new(
+            rows.iter()
+                .map(|r| rep(r).map(get))
+                .collect::<StringArray>(),
+        ),
+    }
+}
+
+/// Writes `rows` (all of one campaign, same parameter names in the same
+/// order) to `path` as one Parquet file, atomically ([`crate::atomic`]).
+/// Snappy, one row group.
+pub fn write_part(path: &Path, rows: &[RunRow]) -> anyhow::Result<()> {
+    let names = parameter_names(rows)?;
+    let mut fields = Vec::new();
+    let mut arrays: Vec<ArrayRef> = Vec::new();
+    let push_fixed = |c: &Column, fields: &mut Vec<Field>, arrays: &mut Vec<ArrayRef>| {
+        fields.push(Field::new(
+            c.name,
+            c.access.data_type(),
+            c.access.nullable(),
+        ));
+        arrays.push(fixed_array(&c.access, rows));
+    };
+    for c in HEAD_COLUMNS {
+        push_fixed(c, &mut fields, &mut arrays);
+    }
+    for (k, name) in names.iter().enumerate() {
+        fields.push(Field::new(name, DataType::Float64, false));
+        arrays.push(Arc::new(Float64Array::from_iter_values(
+            rows.iter().map(|r| r.parameters[k].1),
+        )));
+    }
+    for c in TAIL_COLUMNS {
+        push_fixed(c, &mut fields, &mut arrays);
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), arrays)
+        .context("assembling the campaign record batch")?;
+
+    crate::atomic::write_with(path, |file| {
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .set_max_row_group_row_count(Some(rows.len().max(1)))
+            .build();
+        let mut writer = ArrowWriter::try_new(file, schema, Some(props))?;
+        writer.write(&batch)?;
+        Ok(((), writer.into_inner()?))
+    })
+    .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Whether a file's column type is what the schema says (list item field
+/// names and nullability are not compared, so files rewritten by other tools
+/// still read).
+fn type_matches(found: &DataType, expected: &DataType) -> bool {
+    match (found, expected) {
+        (DataType::List(a), DataType::List(b)) => a.data_type() == b.data_type(),
+        (a, b) => a == b,
+    }
+}
+
+/// Where each column of the file is, by name.
+struct Layout {
+    /// (column index in the file, column) for every fixed column.
+    fixed: Vec<(usize, &'static Column)>,
+    /// (column index in the file, name) for every parameter column, in file order.
+    parameters: Vec<(usize, String)>,
+}
+
+fn layout(schema: &Schema, path: &Path) -> anyhow::Result<Layout> {
+    let mut fixed = Vec::new();
+    for c in fixed_columns() {
+        let (idx, field) = schema
+            .column_with_name(c.name)
+            .ok_or_else(|| anyhow!("{}: no column {:?}", path.display(), c.name))?;
+        let expected = c.access.data_type();
+        if !type_matches(field.data_type(), &expected) {
+            bail!(
+                "{}: column {:?} is {}, expected {}",
+                path.display(),
+                c.name,
+                field.data_type(),
+                expected
+            );
+        }
+        fixed.push((idx, c));
+    }
+    let mut parameters = Vec::new();
+    for (idx, field) in schema.fields().iter().enumerate() {
+        if is_reserved_column(field.name()) {
+            continue;
+        }
+        if field.data_type() != &DataType::Float64 {
+            bail!(
+                "{}: parameter column {:?} is {}, expected Float64",
+                path.display(),
+                field.name(),
+                field.data_type()
+            );
+        }
+        parameters.push((idx, field.name().clone()));
+    }
+    Ok(Layout { fixed, parameters })
+}
+
+fn blank_row(parameters: &[(usize, String)]) -> RunRow {
+    RunRow {
+        campaign_id: String::new(),
+        run_index: 0,
+        seed: 0,
+        parameters: parameters.iter().map(|(_, n)| (n.clone(), 0.0)).collect(),
+        fault_count: 0,
+        failed_rotors: Vec::new(),
+        fault_severities: Vec::new(),
+        fault_onsets_s: Vec::new(),
+        variant: String::new(),
+        outcome: String::new(),
+        success: false,
+        failure_reason: None,
+        report: None,
+        wall_time_ms: 0.0,
+    }
+}
+
+/// A report to fill in column by column. Written as a struct literal so that
+/// a new `FlightReport` field breaks the build here, next to the table.
+fn blank_report() -> FlightReport {
+    FlightReport {
+        mae_x_m: 0.0,
+        mae_y_m: 0.0,
+        mae_z_m: 0.0,
+        rmse_pos_m: 0.0,
+        rrmse_att_pct: 0.0,
+        rrmse_pos_pct: 0.0,
+        nmauee_inner_pct: 0.0,
+        nmauee_outer_pct: 0.0,
+        control_effort_n: 0.0,
+        fdd_mae: 0.0,
+        fdd_detect_s: None,
+        fdd_undetected: 0,
+        fdd_false_alarm_s: 0.0,
+        h1_min: 0.0,
+        h2_min: 0.0,
+        h3_min: 0.0,
+        h4_min: 0.0,
+        h1_violation_s: 0.0,
+        h2_violation_s: 0.0,
+        h3_violation_s: 0.0,
+        h4_violation_s: 0.0,
+        max_cross_track_m: 0.0,
+        qp_solves: 0,
+        qp_infeasible: 0,
+        outcome: FlightOutcome::Completed,
+        outcome_detail: String::new(),
+        sim_time_s: 0.0,
+    }
+}
+
+/// Decodes one record batch, appending to `out`. `first` is the file row
+/// number of the batch's first row (for messages).
+fn decode_batch(
+    batch: &RecordBatch,
+    layout: &Layout,
+    first: usize,
+    out: &mut Vec<RunRow>,
+) -> anyhow::Result<()> {
+    let n = batch.num_rows();
+    let mut rows: Vec<RunRow> = (0..n).map(|_| blank_row(&layout.parameters)).collect();
+    let mut reports: Vec<FlightReport> = (0..n).map(|_| blank_report()).collect();
+    // Per row: how many required report columns were non-null, and whether
+    // an optional one was.
+    let mut present = vec![0usize; n];
+    let mut optional_present = vec![false; n];
+
+    for &(idx, col) in &layout.fixed {
+        let array = batch.column(idx);
+        let name = col.name;
+        let not_null = |i: usize| -> anyhow::Result<()> {
+            if array.is_null(i) {
+                bail!("row {}: null in non-nullable column {name:?}", first + i);
+            }
+            Ok(())
+        };
+        match col.access {
+            Access::Str(_, set) => {
+                let a = array.as_string::<i32>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    set(row, a.value(i).to_string());
+                }
+            }
+            Access::OptStr(_, set) => {
+                let a = array.as_string::<i32>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    set(row, a.is_valid(i).then(|| a.value(i).to_string()));
+                }
+            }
+            Access::U64(_, set) => {
+                let a = array.as_primitive::<UInt64Type>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    set(row, a.value(i));
+                }
+            }
+            Access::U32(_, set) => {
+                let a = array.as_primitive::<UInt32Type>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    set(row, a.value(i));
+                }
+            }
+            Access::Bool(_, set) => {
+                let a = array.as_boolean();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    set(row, a.value(i));
+                }
+            }
+            Access::F64(_, set) => {
+                let a = array.as_primitive::<Float64Type>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    set(row, a.value(i));
+                }
+            }
+            Access::ListU32(_, set) => {
+                let a = array.as_list::<i32>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    let items = a.value(i);
+                    let items = items.as_primitive::<UInt32Type>();
+                    if items.null_count() > 0 {
+                        bail!("row {}: null item in column {name:?}", first + i);
+                    }
+                    set(row, items.values().to_vec());
+                }
+            }
+            Access::ListF64(_, set) => {
+                let a = array.as_list::<i32>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    let items = a.value(i);
+                    let items = items.as_primitive::<Float64Type>();
+                    if items.null_count() > 0 {
+                        bail!("row {}: null item in column {name:?}", first + i);
+                    }
+                    set(row, items.values().to_vec());
+                }
+            }
+            Access::ReportF64(_, set) => {
+                let a = array.as_primitive::<Float64Type>();
+                for (i, rep) in reports.iter_mut().enumerate() {
+                    if a.is_valid(i) {
+                        present[i] += 1;
+                        set(rep, a.value(i));
+                    }
+                }
+            }
+            Access::ReportOptF64(_, set) => {
+                let a = array.as_primitive::<Float64Type>();
+                for (i, rep) in reports.iter_mut().enumerate() {
+                    if a.is_valid(i) {
+                        optional_present[i] = true;
+                        set(rep, Some(a.value(i)));
+                    }
+                }
+            }
+            Access::ReportU32(_, set) => {
+                let a = array.as_primitive::<UInt32Type>();
+                for (i, rep) in reports.iter_mut().enumerate() {
+                    if a.is_valid(i) {
+                        present[i] += 1;
+                        set(rep, a.value(i));
+                    }
+                }
+            }
+            Access::ReportU64(_, set) => {
+                let a = array.as_primitive::<UInt64Type>();
+                for (i, rep) in reports.iter_mut().enumerate() {
+                    if a.is_valid(i) {
+                        present[i] += 1;
+                        set(rep, a.value(i));
+                    }
+                }
+            }
+            Access::ReportStr(_, set) => {
+                let a = array.as_string::<i32>();
+                for (i, rep) in reports.iter_mut().enumerate() {
+                    if a.is_valid(i) {
+                        present[i] += 1;
+                        set(rep, a.value(i).to_string());
+                    }
+                }
+            }
+        }
+    }
+
+    for (k, (idx, name)) in layout.parameters.iter().enumerate() {
+        let a = batch.column(*idx).as_primitive::<Float64Type>();
+        for (i, row) in rows.iter_mut().enumerate() {
+            if a.is_null(i) {
+                bail!("row {}: null in parameter column {name:?}", first + i);
+            }
+            row.parameters[k].1 = a.value(i);
+        }
+    }
+
+    let required = fixed_columns()
+        .filter(|c| c.access.is_required_report_column())
+        .count();
+    for (i, (mut row, mut report)) in rows.into_iter().zip(reports).enumerate() {
+        if present[i] == required {
+            report.outcome = serde_json::from_value::<FlightOutcome>(serde_json::Value::String(
+                row.outcome.clone(),
+            ))
+            .with_context(|| {
+                format!(
+                    "row {}: outcome {:?} is not a flight outcome, yet the row has a report",
+                    first + i,
+                    row.outcome
+                )
+            })?;
+            row.report = Some(report);
+        } else if present[i] != 0 || optional_present[i] {
+            bail!(
+                "row {}: {} of the {required} report columns are null (all or none must be)",
+                first + i,
+                required - present[i]
+            );
+        }
+        out.push(row);
+    }
+    Ok(())
+}
+
+/// Reads every row of one part file back into `RunRow`s (the exact inverse
+/// of [`write_part`]: f64 bits are preserved). Columns are found by name.
+pub fn read_part(path: &Path) -> anyhow::Result<Vec<RunRow>> {
+    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .with_context(|| format!("reading {}", path.display()))?;
+    let layout = layout(builder.schema(), path)?;
+    let reader = builder.build()?;
+    let mut out = Vec::new();
+    for batch in reader {
+        let batch = batch.with_context(|| format!("reading {}", path.display()))?;
+        let first = out.len();
+        decode_batch(&batch, &layout, first, &mut out)
+            .with_context(|| format!("decoding {}", path.display()))?;
+    }
+    Ok(out)
+}
+
+/// Reads only the `run_index` column of a part (cheap; used by resume).
+pub fn read_run_indices(path: &Path) -> anyhow::Result<Vec<u64>> {
+    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .with_context(|| format!("reading {}", path.display()))?;
+    let (idx, field) = builder
+        .schema()
+        .column_with_name("run_index")
+        .ok_or_else(|| anyhow!("{}: no column \"run_index\"", path.display()))?;
+    if field.data_type() != &DataType::UInt64 {
+        bail!(
+            "{}: column \"run_index\" is {}, expected UInt64",
+            path.display(),
+            field.data_type()
+        );
+    }
+    let mask = ProjectionMask::roots(builder.parquet_schema(), [idx]);
+    let reader = builder.with_projection(mask).build()?;
+    let mut out = Vec::new();
+    for batch in reader {
+        let batch = batch.with_context(|| format!("reading {}", path.display()))?;
+        let a = batch.column(0).as_primitive::<UInt64Type>();
+        if a.null_count() > 0 {
+            bail!("{}: null in column \"run_index\"", path.display());
+        }
+        out.extend_from_slice(a.values());
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::atomic::partial_path;
+    use std::path::PathBuf;
+
+    /// A fresh directory under the target's tmp dir.
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("gauntlet-parquet-io-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// A report whose every field has a distinct value (so a setter writing
+    /// the wrong field shows).
+    fn report(base: f64, outcome: FlightOutcome) -> FlightReport {
+        FlightReport {
+            mae_x_m: base + 0.01,
+            mae_y_m: base + 0.02,
+            mae_z_m: base + 0.03,
+            rmse_pos_m: base + 0.04,
+            rrmse_att_pct: base + 0.05,
+            rrmse_pos_pct: base + 0.06,
+            nmauee_inner_pct: base + 0.07,
+            nmauee_outer_pct: base + 0.08,
+            control_effort_n: base + 0.09,
+            fdd_mae: base + 0.10,
+            fdd_detect_s: Some(base + 0.11),
+            fdd_undetected: 12,
+            fdd_false_alarm_s: base + 0.13,
+            h1_min: base + 0.14,
+            h2_min: base + 0.15,
+            h3_min: base + 0.16,
+            h4_min: base + 0.17,
+            h1_violation_s: base + 0.18,
+            h2_violation_s: base + 0.19,
+            h3_violation_s: base + 0.20,
+            h4_violation_s: base + 0.21,
+            max_cross_track_m: base + 0.22,
+            qp_solves: 23,
+            qp_infeasible: 24,
+            outcome,
+            outcome_detail: format!("detail {base}"),
+            sim_time_s: base + 0.27,
+        }
+    }
+
+    fn params(a: f64, b: f64) -> Vec<(String, f64)> {
+        vec![
+            ("wind_speed_mps".to_string(), a),
+            ("mass_scale".to_string(), b),
+        ]
+    }
+
+    fn sample_rows() -> Vec<RunRow> {
+        let completed = RunRow {
+            campaign_id: "smoke".into(),
+            run_index: 0,
+            seed: u64::MAX,
+            parameters: params(3.5, 1.0 / 3.0),
+            fault_count: 2,
+            failed_rotors: vec![1, 4],
+            fault_severities: vec![0.0, 0.35],
+            fault_onsets_s: vec![5.0, 7.25],
+            variant: "full".into(),
+            outcome: "completed".into(),
+            success: true,
+            failure_reason: None,
+            report: Some(report(1.0, FlightOutcome::Completed)),
+            wall_time_ms: 12.5,
+        };
+        // No faults, a failed criterion, odd metric values.
+        let mut odd = report(2.0, FlightOutcome::LeftEnvelope);
+        odd.rmse_pos_m = f64::NAN;
+        odd.h1_min = f64::NEG_INFINITY;
+        odd.max_cross_track_m = f64::INFINITY;
+        odd.mae_x_m = -0.0;
+        odd.fdd_mae = f64::from_bits(0x7ff8_0000_dead_beef); // a NaN with a payload
+        odd.fdd_detect_s = None;
+        odd.fdd_undetected = 0;
+        odd.qp_solves = u64::MAX;
+        odd.outcome_detail = "tilt 93.1 — ünïcode".into();
+        let left = RunRow {
+            campaign_id: "smoke".into(),
+            run_index: 7,
+            seed: 42,
+            parameters: params(f64::NAN, f64::MIN_POSITIVE / 2.0),
+            fault_count: 0,
+            failed_rotors: vec![],
+            fault_severities: vec![],
+            fault_onsets_s: vec![],
+            variant: "no_fdd".into(),
+            outcome: "left_envelope".into(),
+            success: false,
+            failure_reason: Some("left the envelope: tilt 93.1".into()),
+            report: Some(odd),
+            wall_time_ms: f64::INFINITY,
+        };
+        let panicked = RunRow {
+            campaign_id: "smoke".into(),
+            run_index: 3,
+            seed: 0,
+            parameters: params(-1e300, 0.1 + 0.2),
+            fault_count: 1,
+            failed_rotors: vec![6],
+            fault_severities: vec![f64::NAN],
+            fault_onsets_s: vec![f64::NEG_INFINITY],
+            variant: "full".into(),
+            outcome: "panicked".into(),
+            success: false,
+            failure_reason: Some("panicked at 'index out of bounds'".into()),
+            report: None,
+            wall_time_ms: 0.0,
+        };
+        vec![completed, left, panicked]
+    }
+
+    /// Bitwise equality of every f64 (PartialEq would fail on NaN and pass
+    /// -0.0 == 0.0).
+    fn assert_same(a: &RunRow, b: &RunRow) {
+        // Compare every f64 by its bits, and the rest with PartialEq on
+        // copies whose floats are zeroed.
+        fn bits_of_row(r: &RunRow) -> Vec<u64> {
+            let mut v: Vec<u64> = r.parameters.iter().map(|(_, x)| x.to_bits()).collect();
+            v.extend(r.fault_severities.iter().map(|x| x.to_bits()));
+            v.extend(r.fault_onsets_s.iter().map(|x| x.to_bits()));
+            v.push(r.wall_time_ms.to_bits());
+            if let Some(rep) = &r.report {
+                for c in TAIL_COLUMNS {
+                    match c.access {
+                        Access::ReportF64(get, _) => v.push(get(rep).to_bits()),
+                        Access::ReportOptF64(get, _) => {
+                            v.push(get(rep).is_some() as u64);
+                            v.push(get(rep).map_or(0, f64::to_bits));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            v
+        }
+        fn zeroed(r: &RunRow) -> RunRow {
+            let mut r = r.clone();
+            r.parameters.iter_mut().for_each(|p| p.1 = 0.0);
+            r.fault_severities.iter_mut().for_each(|x| *x = 0.0);
+            r.fault_onsets_s.iter_mut().for_each(|x| *x = 0.0);
+            r.wall_time_ms = 0.0;
+            if let Some(rep) = r.report.as_mut() {
+                for c in TAIL_COLUMNS {
+                    match c.access {
+                        Access::ReportF64(_, set) => set(rep, 0.0),
+                        Access::ReportOptF64(get, set) => {
+                            let v = get(rep).map(|_| 0.0);
+                            set(rep, v)
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            r
+        }
+        assert_eq!(
+            bits_of_row(a),
+            bits_of_row(b),
+            "f64 bits differ: {a:?} vs {b:?}"
+        );
+        assert_eq!(zeroed(a), zeroed(b));
+    }
+
+    #[test]
+    fn round_trip_preserves_everything() {
+        let dir = temp_dir("round-trip");
+        let path = dir.join("part-00000.parquet");
+        let rows = sample_rows();
+        write_part(&path, &rows).unwrap();
+        assert!(path.exists());
+        assert!(!partial_path(&path).exists(), ".partial left behind");
+        let back = read_part(&path).unwrap();
+        assert_eq!(back.len(), rows.len());
+        for (a, b) in rows.iter().zip(&back) {
+            assert_same(a, b);
+        }
+        assert!(back[2].report.is_none());
+        assert_eq!(
+            back[1].report.as_ref().unwrap().outcome,
+            FlightOutcome::LeftEnvelope
+        );
+        assert_eq!(back[1].report.as_ref().unwrap().fdd_detect_s, None);
+        assert_eq!(read_run_indices(&path).unwrap(), vec![0, 7, 3]);
+        // Only the part file is in the directory.
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        assert_eq!(names, vec!["part-00000.parquet".to_string()]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn many_rows_span_batches_and_overwrite_works() {
+        let dir = temp_dir("many");
+        let path = dir.join("part.parquet");
+        let template = sample_rows();
+        let rows: Vec<RunRow> = (0..2500u64)
+            .map(|i| {
+                let mut r = template[(i % 3) as usize].clone();
+                r.run_index = i * 2;
+                r.parameters[0].1 = i as f64 * 0.1;
+                r
+            })
+            .collect();
+        // A stale .partial from a crashed writer is simply replaced.
+        std::fs::write(partial_path(&path), b"junk").unwrap();
+        write_part(&path, &template).unwrap();
+        write_part(&path, &rows).unwrap();
+        assert!(!partial_path(&path).exists());
+        let back = read_part(&path).unwrap();
+        assert_eq!(back.len(), rows.len());
+        for (a, b) in rows.iter().zip(&back) {
+            assert_same(a, b);
+        }
+        let idx = read_run_indices(&path).unwrap();
+        assert_eq!(idx, rows.iter().map(|r| r.run_index).collect::<Vec<_>>());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn empty_part_and_no_parameters() {
+        let dir = temp_dir("empty");
+        let path = dir.join("empty.parquet");
+        write_part(&path, &[]).unwrap();
+        assert!(read_part(&path).unwrap().is_empty());
+        assert!(read_run_indices(&path).unwrap().is_empty());
+
+        let mut rows = sample_rows();
+        rows.iter_mut().for_each(|r| r.parameters.clear());
+        let path = dir.join("noparams.parquet");
+        write_part(&path, &rows).unwrap();
+        let back = read_part(&path).unwrap();
+        for (a, b) in rows.iter().zip(&back) {
+            assert_same(a, b);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn colliding_or_inconsistent_parameters_are_rejected() {
+        let dir = temp_dir("reject");
+        let path = dir.join("bad.parquet");
+        let mut rows = sample_rows();
+        for r in rows.iter_mut() {
+            r.parameters.push(("seed".into(), 1.0));
+        }
+        let err = format!("{:#}", write_part(&path, &rows).unwrap_err());
+        assert!(err.contains("\"seed\""), "{err}");
+
+        let mut rows = sample_rows();
+        for r in rows.iter_mut() {
+            r.parameters.push(("mae_x_m".into(), 1.0));
+        }
+        let err = format!("{:#}", write_part(&path, &rows).unwrap_err());
+        assert!(err.contains("\"mae_x_m\""), "{err}");
+
+        let mut rows = sample_rows();
+        rows[1].parameters.swap(0, 1);
+        assert!(write_part(&path, &rows).is_err());
+
+        let mut rows = sample_rows();
+        for r in rows.iter_mut() {
+            r.parameters.push(("mass_scale".into(), 1.0));
+        }
+        assert!(write_part(&path, &rows).is_err());
+
+        assert!(!path.exists());
+        assert!(!partial_path(&path).exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn report_columns_cover_every_flight_report_field() {
+        // The serde field names of FlightReport, minus `outcome` (the row's).
+        let json = serde_json::to_value(report(1.0, FlightOutcome::Completed)).unwrap();
+        let mut fields: Vec<String> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .filter(|k| k.as_str() != "outcome")
+            .cloned()
+            .collect();
+        fields.sort();
+        let mut cols: Vec<String> = TAIL_COLUMNS
+            .iter()
+            .filter(|c| {
+                matches!(
+                    c.access,
+                    Access::ReportF64(..)
+                        | Access::ReportOptF64(..)
+                        | Access::ReportU32(..)
+                        | Access::ReportU64(..)
+                        | Access::ReportStr(..)
+                )
+            })
+            .map(|c| c.name.to_string())
+            .collect();
+        cols.sort();
+        assert_eq!(fields, cols);
+        // Names are unique, and schema_doc lists them all in order.
+        let doc = schema_doc();
+        let names: HashSet<_> = doc.iter().map(|d| d.0.clone()).collect();
+        assert_eq!(names.len(), doc.len());
+        assert_eq!(doc.len(), HEAD_COLUMNS.len() + 1 + TAIL_COLUMNS.len());
+        assert_eq!(doc.last().unwrap().0, "wall_time_ms");
+    }
+
+    #[test]
+    fn schema_has_the_documented_types() {
+        let dir = temp_dir("schema");
+        let path = dir.join("part.parquet");
+        write_part(&path, &sample_rows()).unwrap();
+        let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(&path).unwrap()).unwrap();
+        let schema = builder.schema();
+        let got: Vec<(String, String, bool)> = schema
+            .fields()
+            .iter()
+            .map(|f| {
+                (
+                    f.name().clone(),
+                    format!("{}", f.data_type()),
+                    f.is_nullable(),
+                )
+            })
+            .collect();
+        let names: Vec<&str> = got.iter().map(|g| g.0.as_str()).collect();
+        assert_eq!(
+            &names[..6],
+            &[
+                "campaign_id",
+                "run_index",
+                "seed",
+                "wind_speed_mps",
+                "mass_scale",
+                "fault_count"
+            ]
+        );
+        let ty = |n: &str| got.iter().find(|g| g.0 == n).unwrap().clone();
+        assert_eq!(ty("campaign_id").1, "Utf8");
+        assert_eq!(ty("run_index").1, "UInt64");
+        assert_eq!(
+            ty("wind_speed_mps"),
+            ("wind_speed_mps".into(), "Float64".into(), false)
+        );
+        assert!(
+            ty("failed_rotors").1.contains("UInt32"),
+            "{:?}",
+            ty("failed_rotors")
+        );
+        assert!(ty("fault_onsets_s").1.contains("Float64"));
+        assert_eq!(ty("success").1, "Boolean");
+        assert!(ty("failure_reason").2);
+        assert_eq!(
+            ty("fdd_undetected"),
+            ("fdd_undetected".into(), "UInt32".into(), true)
+        );
+        assert_eq!(ty("qp_solves"), ("qp_solves".into(), "UInt64".into(), true));
+        assert_eq!(
+            ty("outcome_detail"),
+            ("outcome_detail".into(), "Utf8".into(), true)
+        );
+        assert_eq!(
+            ty("sim_time_s"),
+            ("sim_time_s".into(), "Float64".into(), true)
+        );
+        assert_eq!(names.last(), Some(&"wall_time_ms"));
+        assert_eq!(names.iter().filter(|n| **n == "outcome").count(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Runs `script` with python3 (argv[1] = the part file). None when python3
+    /// or the module is missing.
+    fn python(script: &str, path: &Path, module: &str) -> Option<String> {
+        let probe = std::process::Command::new("python3")
+            .args(["-c", &format!("import {module}")])
+            .output();
+        match probe {
+            Ok(o) if o.status.success() => {}
+            _ => {
+                println!("note: python3 with {module} not available; skipping that check");
+                return None;
+            }
+        }
+        let out = std::process::Command::new("python3")
+            .args(["-c", script])
+            .arg(path)
+            .output()
+            .expect("running python3");
+        assert!(
+            out.status.success(),
+            "python ({module}) failed:\n{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        Some(String::from_utf8_lossy(&out.stdout).into_owned())
+    }
+
+    #[test]
+    fn readable_by_pyarrow_and_polars() {
+        let dir = temp_dir("python");
+        let path = dir.join("part.parquet");
+        write_part(&path, &sample_rows()).unwrap();
+
+        let pa = r#"
+import sys, math
+import pyarrow.parquet as pq
+t = pq.read_table(sys.argv[1])
+for f in t.schema:
+    print(f"{f.name}\t{f.type}\t{f.nullable}")
+d = t.to_pydict()
+assert t.num_rows == 3
+assert d["run_index"] == [0, 7, 3], d["run_index"]
+assert d["seed"][0] == 2**64 - 1
+assert d["failed_rotors"] == [[1, 4], [], [6]]
+assert d["mae_x_m"][2] is None and d["fdd_detect_s"][1] is None
+assert math.isnan(d["rmse_pos_m"][1]) and d["h1_min"][1] == -math.inf
+assert d["outcome_detail"][1] == "tilt 93.1 — ünïcode"
+"#;
+        if let Some(out) = python(pa, &path, "pyarrow") {
+            println!("pyarrow schema:\n{out}");
+            let types: std::collections::HashMap<&str, (&str, &str)> = out
+                .lines()
+                .filter_map(|l| {
+                    let mut it = l.split('\t');
+                    Some((it.next()?, (it.next()?, it.next()?)))
+                })
+                .collect();
+            let expect = [
+                ("campaign_id", "string", "False"),
+                ("run_index", "uint64", "False"),
+                ("seed", "uint64", "False"),
+                ("wind_speed_mps", "double", "False"),
+                ("mass_scale", "double", "False"),
+                ("fault_count", "uint32", "False"),
+                ("failed_rotors", "list<item: uint32>", "False"),
+                ("fault_severities", "list<item: double>", "False"),
+                ("fault_onsets_s", "list<item: double>", "False"),
+                ("variant", "string", "False"),
+                ("outcome", "string", "False"),
+                ("success", "bool", "False"),
+                ("failure_reason", "string", "True"),
+                ("mae_x_m", "double", "True"),
+                ("fdd_detect_s", "double", "True"),
+                ("fdd_undetected", "uint32", "True"),
+                ("qp_solves", "uint64", "True"),
+                ("qp_infeasible", "uint64", "True"),
+                ("outcome_detail", "string", "True"),
+                ("sim_time_s", "double", "True"),
+                ("wall_time_ms", "double", "False"),
+            ];
+            for (name, ty, nullable) in expect {
+                assert_eq!(
+                    types.get(name),
+                    Some(&(ty, nullable)),
+                    "pyarrow column {name}"
+                );
+            }
+            assert_eq!(types.len(), schema_doc().len() - 1 + 2);
+        }
+
+        let pl = r#"
+import sys
+import polars as pl
+df = pl.read_parquet(sys.argv[1])
+for name, ty in df.schema.items():
+    print(f"{name}\t{ty}")
+assert df.height == 3
+assert df["run_index"].to_list() == [0, 7, 3]
+assert df["failed_rotors"].to_list() == [[1, 4], [], [6]]
+assert df["mae_x_m"].null_count() == 1
+assert df.filter(pl.col("success")).height == 1
+"#;
+        if let Some(out) = python(pl, &path, "polars") {
+            println!("polars schema:\n{out}");
+            let types: std::collections::HashMap<&str, &str> =
+                out.lines().filter_map(|l| l.split_once('\t')).collect();
+            for (name, ty) in [
+                ("campaign_id", "String"),
+                ("run_index", "UInt64"),
+                ("wind_speed_mps", "Float64"),
+                ("fault_count", "UInt32"),
+                ("failed_rotors", "List(UInt32)"),
+                ("fault_severities", "List(Float64)"),
+                ("success", "Boolean"),
+                ("fdd_undetected", "UInt32"),
+                ("qp_solves", "UInt64"),
+                ("wall_time_ms", "Float64"),
+            ] {
+                assert_eq!(types.get(name), Some(&ty), "polars column {name}");
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

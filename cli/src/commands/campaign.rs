@@ -1,0 +1,443 @@
+//! `gauntlet campaign ...`: run, resume, replay and summarise Monte Carlo campaigns.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::{bail, Context};
+use clap::{Args, Subcommand};
+use gauntlet_campaign::flight::{fly_run, Record};
+use gauntlet_campaign::runner::{fly_plan, run_missing, Progress};
+use gauntlet_campaign::spec_file::{open_campaign, Resolved, SpecText};
+use gauntlet_campaign::store::{now_unix_s, CampaignDir, CampaignMeta};
+use gauntlet_campaign::timeseries_file::write_timeseries;
+use gauntlet_engine::campaign::spec::Campaign;
+use gauntlet_reports::{campaign_stats, GroupStats, StatsQuery, DEFAULT_METRICS};
+use serde_json::{json, Value};
+
+#[derive(Debug, Subcommand)]
+pub enum CampaignCommand {
+    /// Run a campaign spec (TOML or JSON) into a new directory.
+    Run(RunArgs),
+    /// Run exactly the runs a campaign directory is missing (after a crash, kill -9 or Ctrl-C).
+    Resume(ResumeArgs),
+    /// Re-fly one run of a campaign; its report equals the stored row bit for bit.
+    Replay(ReplayArgs),
+    /// Success rate, barrier-violation rates and metric quantiles, optionally grouped.
+    Summary(SummaryArgs),
+    /// The Parquet columns of a campaign's runs, as a Markdown table.
+    Schema,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The campaign spec (`.json` is read as JSON, anything else as TOML).
+    spec: PathBuf,
+    /// The campaign directory to create (default: runs/<name>-<UTC time>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Simulation threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Where named scenarios (`scenario = "paper/s3"`) are looked up.
+    #[arg(long, default_value = "campaigns")]
+    campaigns: PathBuf,
+    /// Print the final campaign.json as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ResumeArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// Simulation threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the final campaign.json as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// The run index.
+    #[arg(long)]
+    run: u64,
+    /// Write the run's time series here (Parquet).
+    #[arg(long)]
+    timeseries: Option<PathBuf>,
+    /// One JSON object: the re-flown report and whether it equals the stored row.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SummaryArgs {
+    /// The campaign directory.
+    dir: PathBuf,
+    /// Group by this column (e.g. fault_count, variant, outcome, or a sampled parameter).
+    #[arg(long)]
+    by: Option<String>,
+    /// Add Clopper–Pearson intervals next to Wilson's.
+    #[arg(long)]
+    clopper_pearson: bool,
+    /// One JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: CampaignCommand) -> anyhow::Result<()> {
+    match cmd {
+        CampaignCommand::Run(a) => run_new(a),
+        CampaignCommand::Resume(a) => resume(a),
+        CampaignCommand::Replay(a) => replay(a),
+        CampaignCommand::Summary(a) => summary(a),
+        CampaignCommand::Schema => {
+            println!("| column | Arrow type | meaning |\n|---|---|---|");
+            for (name, ty, doc) in gauntlet_campaign::parquet_io::schema_doc() {
+                println!("| `{name}` | {ty} | {doc} |");
+            }
+            Ok(())
+        }
+    }
+}
+
+fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
+    match requested {
+        Some(0) => bail!("--threads must be at least 1"),
+        Some(n) => Ok(n),
+        None => Ok(gauntlet_campaign::pool::all_cores()),
+    }
+}
+
+/// A progress bar on a terminal, plain lines otherwise.
+struct Reporter {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    started: std::time::Instant,
+}
+
+impl Reporter {
+    fn new(total: u64, done: u64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}  {msg}",
+                )
+                .expect("a valid template"),
+            );
+            bar.set_position(done);
+            bar
+        });
+        Self {
+            bar,
+            total,
+            started: std::time::Instant::now(),
+        }
+    }
+}
+
+impl Progress for Reporter {
+    fn tick(&self, done: u64, failed: u64) {
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position(done);
+                bar.set_message(format!("{failed} failed"));
+            }
+            None => {
+                if done % 10 == 0 || done == self.total {
+                    let rate = done as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
+                    eprintln!(
+                        "{done}/{} runs, {failed} failed, {rate:.2} runs/s",
+                        self.total
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn cancel_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    // Ctrl-C: stop starting runs, write what has finished, leave the rest to `resume`.
+    let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+    flag
+}
+
+fn finish(dir: &CampaignDir, meta: &CampaignMeta, json: bool) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(meta)?);
+    } else {
+        println!(
+            "campaign {} {}: {}/{} runs, {} failed — {}",
+            meta.id,
+            meta.status,
+            meta.counts.done,
+            meta.counts.total,
+            meta.counts.failed,
+            dir.root().display()
+        );
+    }
+    Ok(())
+}
+
+fn run_new(a: RunArgs) -> anyhow::Result<()> {
+    let n = threads(a.threads)?;
+    let Resolved {
+        campaign,
+        scenario_source: source,
+    } = SpecText::read(&a.spec)
+        .and_then(|t| t.campaign(&a.campaigns))
+        .with_context(|| format!("in campaign spec {}", a.spec.display()))?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-{}", campaign.spec.name, now_unix_s()))
+    });
+    let id = out
+        .file_name()
+        .and_then(|s| s.to_str())
+        .unwrap_or("campaign")
+        .to_string();
+    let meta = CampaignMeta::fresh(id, &campaign, source, "running");
+    let dir = CampaignDir::create(&out, &meta)?;
+    let meta = fly_missing(&dir, meta, &campaign, n)?;
+    finish(&dir, &meta, a.json)?;
+    if !a.json && meta.counts.done > 0 {
+        summary(SummaryArgs {
+            dir: dir.root().to_path_buf(),
+            by: None,
+            clopper_pearson: false,
+            json: false,
+        })?;
+    }
+    Ok(())
+}
+
+fn resume(a: ResumeArgs) -> anyhow::Result<()> {
+    let n = threads(a.threads)?;
+    let (dir, meta, campaign) = open_campaign(&a.dir)?;
+    if meta.status == "completed" {
+        // A finished campaign directory is never modified.
+        return finish(&dir, &meta, a.json);
+    }
+    let meta = fly_missing(&dir, meta, &campaign, n)?;
+    finish(&dir, &meta, a.json)
+}
+
+/// Flies the runs `dir` is missing with progress reporting and Ctrl-C handling.
+fn fly_missing(
+    dir: &CampaignDir,
+    meta: CampaignMeta,
+    campaign: &Campaign,
+    threads: usize,
+) -> anyhow::Result<CampaignMeta> {
+    let reporter = Reporter::new(campaign.spec.runs, meta.counts.done);
+    let meta = run_missing(
+        dir,
+        meta,
+        campaign,
+        threads,
+        &cancel_flag(),
+        &reporter,
+        &fly_plan,
+    )?;
+    if let Some(bar) = &reporter.bar {
+        bar.finish();
+    }
+    Ok(meta)
+}
+
+fn replay(a: ReplayArgs) -> anyhow::Result<()> {
+    let (dir, _meta, campaign) = open_campaign(&a.dir)?;
+    if a.run >= campaign.spec.runs {
+        bail!(
+            "--run {} is out of range: the campaign has runs 0..{}",
+            a.run,
+            campaign.spec.runs
+        );
+    }
+    let record = if a.timeseries.is_some() {
+        Record::Timeseries
+    } else {
+        Record::ReportOnly
+    };
+    let flight = fly_run(&campaign, a.run, record)?;
+    let seed = campaign.run(a.run).seed;
+    if let (Some(ts), Some(path)) = (flight.timeseries.as_ref(), a.timeseries.as_ref()) {
+        write_timeseries(ts, path)?;
+    }
+    let report = flight.report;
+    let stored = dir.row(a.run)?;
+    let identical = stored
+        .as_ref()
+        .and_then(|r| r.report.as_ref())
+        .map(|s| same_bits(s, &report));
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({ "run_index": a.run, "report": report, "identical_to_stored": identical })
+            )?
+        );
+    } else {
+        println!(
+            "run {} (seed {}): {} — {}",
+            a.run,
+            seed,
+            report.outcome.as_str(),
+            match identical {
+                Some(true) => "identical to the stored row",
+                Some(false) => "DIFFERS from the stored row",
+                None => "not recorded yet",
+            }
+        );
+    }
+    if identical == Some(false) {
+        bail!("replay of run {} differs from its stored row", a.run);
+    }
+    Ok(())
+}
+
+/// Field-by-field equality with f64 compared by bits (NaN equals NaN).
+pub fn same_bits(
+    a: &gauntlet_engine::control::report::FlightReport,
+    b: &gauntlet_engine::control::report::FlightReport,
+) -> bool {
+    fn bits(v: &Value) -> Value {
+        match v {
+            Value::Object(m) => {
+                Value::Object(m.iter().map(|(k, v)| (k.clone(), bits(v))).collect())
+            }
+            Value::Number(n) => json!(n.as_f64().map(f64::to_bits)),
+            other => other.clone(),
+        }
+    }
+    let (a, b) = (
+        serde_json::to_value(a).expect("serialises"),
+        serde_json::to_value(b).expect("serialises"),
+    );
+    bits(&a) == bits(&b)
+}
+
+/// `campaign summary`: [`campaign_stats`] over the directory's complete
+/// parts, with the campaign's id, status and run counts around it.
+fn summary(a: SummaryArgs) -> anyhow::Result<()> {
+    let (dir, meta) = CampaignDir::open(&a.dir)?;
+    let query = StatsQuery {
+        by: a.by.clone(),
+        metrics: None,
+        clopper_pearson: a.clopper_pearson,
+    };
+    let stats = campaign_stats(&dir.parts()?, &query)
+        .with_context(|| format!("summarising {}", a.dir.display()))?;
+    if a.json {
+        // The statistics' own fields (runs, all, by, groups) plus the
+        // campaign's identity; `runs_recorded` (= `runs`) is kept for the
+        // users of the earlier output.
+        let mut out = serde_json::to_value(&stats)?;
+        let extra = json!({
+            "campaign": meta.id, "status": meta.status,
+            "runs_total": meta.counts.total, "runs_recorded": stats.runs,
+        });
+        if let (Some(out), Value::Object(extra)) = (out.as_object_mut(), extra) {
+            out.extend(extra);
+        }
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "campaign {} ({}): {} of {} runs recorded",
+        meta.id, meta.status, stats.runs, meta.counts.total
+    );
+    print_group("all", &stats.all);
+    for g in &stats.groups {
+        let key = match &g.key {
+            Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        print_group(&format!("{} = {key}", a.by.as_deref().unwrap_or("")), g);
+    }
+    Ok(())
+}
+
+/// A proportion with enough decimals that one off 0 or 1 never prints as
+/// exactly 0 or 1: two significant digits of its distance to the nearer end,
+/// and at least four decimals (100 000 successes of 100 000 have a Wilson
+/// lower bound of 0.999962, which four decimals would show as 1.0000).
+fn proportion_text(x: f64) -> String {
+    let d = x.min(1.0 - x);
+    let decimals = if d > 0.0 && d.is_finite() {
+        ((-d.log10()).ceil() as usize + 1).clamp(4, 12)
+    } else {
+        4
+    };
+    format!("{x:.decimals$}")
+}
+
+/// One group as text; `–` for what a group without runs does not have.
+fn print_group(title: &str, g: &GroupStats) {
+    let num = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.4}"));
+    let rate = |x: Option<f64>| x.map_or("–".to_string(), proportion_text);
+    let interval = |i: Option<[f64; 2]>| {
+        i.map_or("–".to_string(), |[lo, hi]| {
+            format!("[{}, {}]", proportion_text(lo), proportion_text(hi))
+        })
+    };
+    let s = &g.success;
+    println!(
+        "\n{title}: {} runs, success {} (95 % Wilson {}){}",
+        g.runs,
+        rate(s.rate),
+        interval(s.wilson_95),
+        s.clopper_pearson_95
+            .map(|c| format!(", Clopper–Pearson {}", interval(Some(c))))
+            .unwrap_or_default()
+    );
+    println!(
+        "  outcomes: {}",
+        serde_json::to_string(&g.outcomes).unwrap_or_default()
+    );
+    for (h, b) in &g.barrier_violation {
+        println!(
+            "  {h} violated in {} of runs (95 % Wilson {})",
+            rate(b.rate),
+            interval(b.wilson_95)
+        );
+    }
+    println!(
+        "  {:<18} {:>10} {:>10} {:>10} {:>10}",
+        "metric", "p50", "p90", "p99", "max"
+    );
+    for m in DEFAULT_METRICS {
+        let Some(v) = g.metrics.get(m) else { continue };
+        println!(
+            "  {m:<18} {:>10} {:>10} {:>10} {:>10}",
+            num(v.p50),
+            num(v.p90),
+            num(v.p99),
+            num(v.max)
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::proportion_text;
+
+    #[test]
+    fn proportions_near_the_ends_keep_their_distance_from_them() {
+        // 100 000 of 100 000: Wilson's lower bound n/(n + z²) = 100000/100003.8415
+        // = 0.99996159 (z = 1.959964), which four decimals would round to 1.
+        assert_eq!(proportion_text(100_000.0 / 100_003.841_459), "0.999962");
+        assert_eq!(proportion_text(8.8e-4), "0.00088");
+        assert_eq!(proportion_text(0.0434), "0.0434");
+        assert_eq!(proportion_text(0.003), "0.0030");
+        assert_eq!(proportion_text(0.0), "0.0000");
+        assert_eq!(proportion_text(1.0), "1.0000");
+    }
+}

@@ -1,0 +1,7 @@
+//! One module per subcommand: its flags and how it calls the libraries.
+
+pub mod bench;
+pub mod campaign;
+pub mod fly;
+pub mod plant;
+pub mod serve;

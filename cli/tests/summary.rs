@@ -1,0 +1,335 @@
+//! `gauntlet campaign summary` on a real campaign, checked against an
+//! independent recomputation from the rows: read with the api's own
+//! `read_part` (not polars), intervals by Wilson's closed form, quantiles
+//! by sorting.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::{json, Value};
+
+use gauntlet_campaign::parquet_io::read_part;
+use gauntlet_campaign::row::RunRow;
+
+/// z = Φ⁻¹(0.975).
+const Z: f64 = 1.959_963_984_540_054;
+
+/// The summary's default metrics (as `gauntlet_reports::DEFAULT_METRICS`).
+const METRICS: [&str; 8] = [
+    "rrmse_pos_pct",
+    "rrmse_att_pct",
+    "mae_z_m",
+    "max_cross_track_m",
+    "control_effort_n",
+    "nmauee_inner_pct",
+    "fdd_detect_s",
+    "wall_time_ms",
+];
+
+fn gauntlet(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+        .args(args)
+        .output()
+        .expect("the gauntlet binary runs")
+}
+
+/// `runs` one-second hovers (300 make three parts of at most 128 runs) with 0–3 rotor
+/// faults at 0.2–0.8 s and dispersed mass and wind; success needs a
+/// position RRMSE under 0.3 %, so some runs fail.
+fn run_campaign(base: &Path, runs: u64) -> PathBuf {
+    std::fs::create_dir_all(base).unwrap();
+    let spec = base.join("spec.toml");
+    std::fs::write(
+        &spec,
+        r#"name = "summary"
+seed = 4
+runs = RUNS
+sampling = "monte_carlo"
+
+[scenario]
+name = "hover"
+duration_s = 1.0
+trajectory = { kind = "hover", north_m = 0.0, east_m = 0.0, altitude_m = 30.0, yaw_deg = 0.0 }
+
+[dispersions]
+mass_scale = { dist = "uniform", low = 0.8, high = 1.2 }
+wind_speed_m_s = { dist = "uniform", low = 0.0, high = 6.0 }
+
+[faults]
+count = { dist = "int_range", low = 0, high = 3 }
+onset_s = { dist = "uniform", low = 0.2, high = 0.8 }
+
+[success]
+completed = true
+max_rrmse_pos_pct = 0.3
+"#
+        .replace("RUNS", &runs.to_string()),
+    )
+    .unwrap();
+    let dir = base.join("c");
+    let out = gauntlet(&[
+        "campaign",
+        "run",
+        spec.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+fn metric(row: &RunRow, name: &str) -> Option<f64> {
+    if name == "wall_time_ms" {
+        return Some(row.wall_time_ms);
+    }
+    let r = row.report.as_ref()?;
+    match name {
+        "rrmse_pos_pct" => Some(r.rrmse_pos_pct),
+        "rrmse_att_pct" => Some(r.rrmse_att_pct),
+        "mae_z_m" => Some(r.mae_z_m),
+        "max_cross_track_m" => Some(r.max_cross_track_m),
+        "control_effort_n" => Some(r.control_effort_n),
+        "nmauee_inner_pct" => Some(r.nmauee_inner_pct),
+        "fdd_detect_s" => r.fdd_detect_s,
+        other => panic!("no metric {other}"),
+    }
+}
+
+fn violation(row: &RunRow, h: usize) -> bool {
+    row.report.as_ref().is_some_and(|r| {
+        [
+            r.h1_violation_s,
+            r.h2_violation_s,
+            r.h3_violation_s,
+            r.h4_violation_s,
+        ][h] > 0.0
+    })
+}
+
+/// Type 7 on a sorted slice: `h = (m − 1) q`, `x⌊h⌋ + (h − ⌊h⌋)(x⌊h⌋+1 − x⌊h⌋)`.
+fn type7(sorted: &[f64], q: f64) -> f64 {
+    let h = (sorted.len() - 1) as f64 * q;
+    let j = h.floor() as usize;
+    let next = sorted[(j + 1).min(sorted.len() - 1)];
+    sorted[j] + (h - j as f64) * (next - sorted[j])
+}
+
+/// Wilson's textbook closed form.
+fn wilson(k: usize, n: usize) -> [f64; 2] {
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let half = Z * (p * (1.0 - p) / n + Z * Z / (4.0 * n * n)).sqrt();
+    let d = 1.0 + Z * Z / n;
+    [
+        (p + Z * Z / (2.0 * n) - half) / d,
+        (p + Z * Z / (2.0 * n) + half) / d,
+    ]
+}
+
+fn close(got: &Value, want: f64) -> bool {
+    got.as_f64()
+        .is_some_and(|g| (g - want).abs() <= 1e-12 * want.abs().max(1.0))
+}
+
+/// Checks one group of the summary JSON against `rows`.
+fn check_group(g: &Value, rows: &[&RunRow], what: &str) {
+    let n = rows.len();
+    assert_eq!(g["runs"], n, "{what}");
+    let rate = |v: &Value, k: usize, name: &str| {
+        assert_eq!(v["count"], k, "{what} {name}");
+        assert!(close(&v["rate"], k as f64 / n as f64), "{what} {name}: {v}");
+        let [lo, hi] = wilson(k, n);
+        assert!(
+            close(&v["wilson_95"][0], lo) && close(&v["wilson_95"][1], hi),
+            "{what} {name}: {v} vs [{lo}, {hi}]"
+        );
+    };
+    rate(
+        &g["success"],
+        rows.iter().filter(|r| r.success).count(),
+        "success",
+    );
+    for h in 0..4 {
+        let k = rows.iter().filter(|r| violation(r, h)).count();
+        rate(&g["barrier_violation"][format!("h{}", h + 1)], k, "barrier");
+    }
+    let mut outcomes = BTreeMap::new();
+    for r in rows {
+        *outcomes.entry(r.outcome.clone()).or_insert(0u64) += 1;
+    }
+    assert_eq!(g["outcomes"], json!(outcomes), "{what}");
+    for m in METRICS {
+        let mut values: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| metric(r, m))
+            .filter(|v| !v.is_nan())
+            .collect();
+        values.sort_by(f64::total_cmp);
+        let s = &g["metrics"][m];
+        assert_eq!(s["count"], values.len(), "{what} {m}");
+        assert_eq!(s["nan_count"], n - values.len(), "{what} {m}");
+        if values.is_empty() {
+            for k in ["min", "p50", "p90", "p99", "max", "mean"] {
+                assert_eq!(s[k], Value::Null, "{what} {m} {k}");
+            }
+            continue;
+        }
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        for (k, want) in [
+            ("min", values[0]),
+            ("p50", type7(&values, 0.5)),
+            ("p90", type7(&values, 0.9)),
+            ("p99", type7(&values, 0.99)),
+            ("max", values[values.len() - 1]),
+            ("mean", mean),
+        ] {
+            assert!(close(&s[k], want), "{what} {m} {k}: {} vs {want}", s[k]);
+        }
+    }
+}
+
+#[test]
+fn summary_json_equals_a_recomputation_from_the_rows() {
+    let base = std::env::temp_dir().join(format!("gauntlet-summary-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let dir = run_campaign(&base, 300);
+    let mut parts: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    parts.sort();
+    assert_eq!(parts.len(), 3, "{parts:?}");
+    let rows: Vec<RunRow> = parts.iter().flat_map(|p| read_part(p).unwrap()).collect();
+    assert_eq!(rows.len(), 300);
+    let successes = rows.iter().filter(|r| r.success).count();
+    assert!(
+        0 < successes && successes < 300,
+        "the criteria split the runs: {successes}"
+    );
+
+    let out = gauntlet(&[
+        "campaign",
+        "summary",
+        dir.to_str().unwrap(),
+        "--by",
+        "fault_count",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (
+            v["runs"].clone(),
+            v["runs_recorded"].clone(),
+            v["runs_total"].clone()
+        ),
+        (json!(300), json!(300), json!(300))
+    );
+    assert_eq!(
+        (v["status"].as_str(), v["by"].as_str()),
+        (Some("completed"), Some("fault_count"))
+    );
+    check_group(&v["all"], &rows.iter().collect::<Vec<_>>(), "all");
+    let groups = v["groups"].as_array().unwrap();
+    let keys: Vec<u64> = groups.iter().map(|g| g["key"].as_u64().unwrap()).collect();
+    let mut want: Vec<u64> = rows.iter().map(|r| u64::from(r.fault_count)).collect();
+    want.sort();
+    want.dedup();
+    assert_eq!(keys, want);
+    for g in groups {
+        let k = g["key"].as_u64().unwrap();
+        let members: Vec<&RunRow> = rows
+            .iter()
+            .filter(|r| u64::from(r.fault_count) == k)
+            .collect();
+        check_group(g, &members, &format!("fault_count = {k}"));
+    }
+
+    // The table shows the same figures.
+    let text = gauntlet(&[
+        "campaign",
+        "summary",
+        dir.to_str().unwrap(),
+        "--by",
+        "fault_count",
+    ]);
+    assert!(text.status.success());
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("300 of 300 runs recorded") && text.contains("all: 300 runs"),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!("success {:.4}", successes as f64 / 300.0)),
+        "{text}"
+    );
+    assert!(text.contains("fault_count = 0:"), "{text}");
+
+    // Clopper–Pearson when asked; failed_rotors groups have list keys.
+    let out = gauntlet(&[
+        "campaign",
+        "summary",
+        dir.to_str().unwrap(),
+        "--by",
+        "failed_rotors",
+        "--clopper-pearson",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let cp = &v["all"]["success"]["clopper_pearson_95"];
+    assert!(cp[0].as_f64().unwrap() < cp[1].as_f64().unwrap());
+    for g in v["groups"].as_array().unwrap() {
+        let key: Vec<u32> = serde_json::from_value(g["key"].clone()).unwrap();
+        let n = rows.iter().filter(|r| r.failed_rotors == key).count();
+        assert_eq!(g["runs"], n, "{key:?}");
+    }
+    std::fs::remove_dir_all(&base).ok();
+}
+
+#[test]
+fn summary_of_a_campaign_without_parts_is_zero_runs() {
+    let base = std::env::temp_dir().join(format!("gauntlet-summary-empty-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let dir = run_campaign_dir_without_runs(&base);
+    let out = gauntlet(&["campaign", "summary", dir.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["runs"], 0);
+    assert_eq!(v["all"]["success"]["rate"], Value::Null);
+    let text = gauntlet(&["campaign", "summary", dir.to_str().unwrap()]);
+    assert!(
+        text.status.success(),
+        "{}",
+        String::from_utf8_lossy(&text.stderr)
+    );
+    std::fs::remove_dir_all(&base).ok();
+}
+
+/// A campaign directory as `campaign run` leaves it before its first part:
+/// made by running a campaign and removing its parts (campaign.json stays).
+fn run_campaign_dir_without_runs(base: &Path) -> PathBuf {
+    let dir = run_campaign(base, 2);
+    for e in std::fs::read_dir(dir.join("runs")).unwrap() {
+        std::fs::remove_file(e.unwrap().path()).unwrap();
+    }
+    dir
+}

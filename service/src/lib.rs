@@ -1,0 +1,126 @@
+//! Gauntlet's HTTP service over the campaign library.
+//!
+//! tokio serves HTTP; simulations run on one rayon pool (niced) shared by
+//! all running campaigns, driven from std threads; the registry is SQLite
+//! under `data`, the results the campaign library's directories.
+//!
+//! [`start`] opens the registry and starts the scheduler, [`app`] is the
+//! router over that state (what tests drive with tower's `oneshot`), and
+//! [`serve`] listens until Ctrl-C or SIGTERM.
+
+pub mod auth;
+pub mod config;
+pub mod errors;
+pub mod metrics;
+pub mod openapi;
+pub mod progress;
+pub mod queue;
+pub mod registry;
+pub mod routes;
+pub mod stats;
+
+use std::sync::Arc;
+
+use anyhow::Context;
+
+pub use config::ServeConfig;
+pub use queue::SharedFly;
+pub use routes::{AppState, ROUTES};
+
+use gauntlet_campaign::pool::sim_pool;
+use gauntlet_campaign::runner::{fly_plan, FlushPolicy};
+use queue::Scheduler;
+use registry::Registry;
+
+/// Opens the registry under `config.data`, builds the simulation pool and
+/// starts the scheduler (which resumes the campaigns a stop interrupted):
+/// the state every handler shares. `fly` flies one run (the real closed
+/// loop in production; tests may slow it down).
+pub fn start(
+    config: &ServeConfig,
+    fly: SharedFly,
+    flush: FlushPolicy,
+) -> anyhow::Result<Arc<AppState>> {
+    let args = config;
+    std::fs::create_dir_all(&args.data)
+        .with_context(|| format!("creating --data {}", args.data.display()))?;
+    let registry = Arc::new(Registry::open(&args.data.join("registry.sqlite"))?);
+    let metrics = Arc::new(metrics::Metrics::default());
+    let pool = Arc::new(sim_pool(args.threads(), args.sim_nice)?);
+    let scheduler = Scheduler::new(
+        registry.clone(),
+        pool.clone(),
+        args.max_running,
+        fly,
+        metrics.clone(),
+        flush,
+    );
+    let app = Arc::new(AppState::new(
+        registry,
+        scheduler.clone(),
+        metrics,
+        pool,
+        &args.data,
+        args.campaigns.clone(),
+        args.max_runs,
+        args.max_body_bytes,
+        args.token.clone(),
+    )?);
+    scheduler.start()?;
+    Ok(app)
+}
+
+/// The HTTP API over `state`: every route, auth and body limits.
+pub fn app(state: Arc<AppState>) -> axum::Router {
+    routes::router(state)
+}
+
+/// Serves `config` until Ctrl-C or SIGTERM, then stops gracefully: the runs
+/// in flight are written and their campaigns resume at the next start.
+pub fn serve(config: ServeConfig) -> anyhow::Result<()> {
+    let args = config;
+    args.validate()?;
+    let app = start(&args, Arc::new(fly_plan), FlushPolicy::default())?;
+    let router = self::app(app.clone());
+    // tokio's workers only serve HTTP; two are plenty and keep the
+    // simulation pool's cores for flights.
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let listener = tokio::net::TcpListener::bind(args.addr)
+            .await
+            .with_context(|| format!("listening on {}", args.addr))?;
+        eprintln!(
+            "gauntlet serve: listening on http://{} (data in {}, {} simulation threads, at most {} campaigns at once)",
+            listener.local_addr()?,
+            args.data.display(),
+            args.threads(),
+            args.max_running
+        );
+        axum::serve(listener, router)
+            .with_graceful_shutdown(stop_signal())
+            .await?;
+        anyhow::Ok(())
+    })?;
+    eprintln!("gauntlet serve: stopping; running campaigns resume at the next start");
+    app.scheduler.shutdown();
+    Ok(())
+}
+
+/// Ctrl-C or SIGTERM.
+async fn stop_signal() {
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term => {}
+    }
+}

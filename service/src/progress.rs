@@ -1,0 +1,79 @@
+//! Live progress of a running campaign, fed by the runner's `Progress`
+//! callbacks (which also feed the Prometheus counters).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::metrics::Metrics;
+use gauntlet_campaign::row::RunRow;
+use gauntlet_campaign::runner::Progress;
+
+pub struct LiveProgress {
+    total: u64,
+    /// Runs recorded before this process started flying the campaign.
+    done_at_start: u64,
+    done: AtomicU64,
+    failed: AtomicU64,
+    started: Instant,
+    metrics: Arc<Metrics>,
+}
+
+/// Progress as reported by the API.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ProgressView {
+    /// Runs finished (including those not yet in a part: see `/stats`' `runs`).
+    pub done: u64,
+    pub total: u64,
+    /// Finished runs that failed a success criterion (or panicked).
+    pub failed: u64,
+    /// Runs per second since this server started flying the campaign.
+    pub runs_per_s: Option<f64>,
+    /// Seconds until done at that rate.
+    pub eta_s: Option<f64>,
+}
+
+impl LiveProgress {
+    pub fn new(total: u64, done: u64, failed: u64, metrics: Arc<Metrics>) -> Self {
+        Self {
+            total,
+            done_at_start: done,
+            done: AtomicU64::new(done),
+            failed: AtomicU64::new(failed),
+            started: Instant::now(),
+            metrics,
+        }
+    }
+
+    pub fn view(&self) -> ProgressView {
+        let done = self.done.load(Ordering::SeqCst);
+        let flown = done.saturating_sub(self.done_at_start);
+        let secs = self.started.elapsed().as_secs_f64();
+        let rate = (flown > 0 && secs > 0.0).then(|| flown as f64 / secs);
+        ProgressView {
+            done,
+            total: self.total,
+            failed: self.failed.load(Ordering::SeqCst),
+            runs_per_s: rate,
+            eta_s: rate.map(|r| self.total.saturating_sub(done) as f64 / r),
+        }
+    }
+}
+
+impl Progress for LiveProgress {
+    fn tick(&self, done: u64, failed: u64) {
+        // Runs finish on several threads: keep the largest count seen.
+        self.done.fetch_max(done, Ordering::SeqCst);
+        self.failed.fetch_max(failed, Ordering::SeqCst);
+    }
+
+    fn row(&self, row: &RunRow) {
+        self.metrics.runs_completed.inc();
+        if !row.success {
+            self.metrics.runs_failed.inc();
+        }
+        self.metrics.run_duration.observe(row.wall_time_ms / 1e3);
+    }
+}
