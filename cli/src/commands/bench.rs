@@ -1,10 +1,15 @@
-//! `gauntlet bench ...`: real-time factors on one core, and the time a
-//! campaign summary takes.
+//! `gauntlet bench ...`: real-time factors on one core, the hot kernels'
+//! per-call times (FDD update, safety filter, sampling plan: the engine's
+//! `bench_cases`), and the time a campaign summary takes.
 
+use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::{Args, Subcommand};
+use gauntlet_engine::bench_cases;
+use gauntlet_engine::campaign::sampling::{run_seed, SamplingMethod};
+use gauntlet_engine::control::safety::FilterOutcome;
 use gauntlet_engine::open_loop::{fly_trimmed, paper_weather};
 use gauntlet_engine::plant::PlantConfig;
 use serde_json::json;
@@ -19,6 +24,22 @@ pub enum BenchCommand {
     Flight(FlightBenchArgs),
     /// `campaign_stats` over a campaign directory's parts (what `campaign summary` and the HTTP service compute).
     Stats(StatsBenchArgs),
+    /// One FDD update of the 18-rotor vehicle, without and with the attitude rows (eq. 52).
+    Fdd(KernelBenchArgs),
+    /// The safety filter: an active step (QP 65 solved), an inactive one (conditions checked), a construction.
+    Safety(KernelBenchArgs),
+    /// A campaign's sampling plan: one point of each method, and one run seed.
+    Sampling(KernelBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct KernelBenchArgs {
+    /// Timed passes over the workload; the fastest is reported.
+    #[arg(long, default_value_t = 5)]
+    repeat: u32,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -76,7 +97,181 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Plant(a) => plant(a),
         BenchCommand::Flight(a) => flight(a),
         BenchCommand::Stats(a) => stats(a),
+        BenchCommand::Fdd(a) => fdd(a),
+        BenchCommand::Safety(a) => safety(a),
+        BenchCommand::Sampling(a) => sampling(a),
     }
+}
+
+/// The fastest of `repeat` timings of `pass`, in seconds: the least
+/// disturbed by the rest of the machine for a deterministic workload.
+fn best_of(repeat: u32, mut pass: impl FnMut()) -> f64 {
+    (0..repeat)
+        .map(|_| {
+            let start = Instant::now();
+            pass();
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// FDD updates per timed pass.
+const FDD_UPDATES: usize = 20_000;
+
+fn fdd(a: KernelBenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.repeat >= 1, "--repeat must be at least 1");
+    let mut us = [0.0; 2];
+    for (slot, with_attitude_rows) in us.iter_mut().zip([false, true]) {
+        // Each pass goes on from where the last left off: the same
+        // steady-state update, not a fresh estimator's first ones.
+        let mut case = bench_cases::fdd_18_rotors(with_attitude_rows);
+        let best = best_of(a.repeat, || {
+            for k in 0..FDD_UPDATES {
+                case.step(black_box(k));
+            }
+            black_box(case.alpha_hat());
+        });
+        *slot = best * 1e6 / FDD_UPDATES as f64;
+    }
+    if a.json {
+        let out = json!({
+            "benchmark": "fdd", "rotors": bench_cases::ROTORS, "updates": FDD_UPDATES,
+            "repeat": a.repeat, "threads": 1, "kernels": kernels(),
+            "us_per_update": { "without_attitude_rows": us[0], "with_attitude_rows": us[1] },
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "FDD update, {} rotors, 1 thread, {} kernels: {:.2} µs without attitude rows, {:.2} µs with them (best of {} × {} updates)",
+            bench_cases::ROTORS, kernels(), us[0], us[1], a.repeat, FDD_UPDATES
+        );
+    }
+    Ok(())
+}
+
+/// Active steps (QP solves), inactive steps (checks) and constructions per timed pass.
+const SAFETY_SOLVES: usize = 20_000;
+const SAFETY_CHECKS: usize = 200_000;
+const SAFETY_CONSTRUCTIONS: usize = 200;
+
+fn safety(a: KernelBenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.repeat >= 1, "--repeat must be at least 1");
+    // Active: every step solves the QP; inactive: every step only checks
+    // the conditions. The outcomes are checked inside the timed loops (a
+    // compare next to a solve or a check), the first wrong one kept.
+    let mut wrong: Option<(usize, FilterOutcome)> = None;
+    let mut active = bench_cases::safety_filter(true);
+    let mut iterations = 0u64;
+    let solve = best_of(a.repeat, || {
+        iterations = 0;
+        for k in 0..SAFETY_SOLVES {
+            let step = black_box(active.step_detail(black_box(k)));
+            iterations += u64::from(step.iterations);
+            if step.outcome != FilterOutcome::Solved {
+                wrong.get_or_insert((k, step.outcome));
+            }
+        }
+    });
+    if let Some((k, outcome)) = wrong {
+        anyhow::bail!("active safety step {k}: {outcome:?}, not Solved");
+    }
+    let mean_iterations = iterations as f64 / SAFETY_SOLVES as f64;
+    let mut inactive = bench_cases::safety_filter(false);
+    let check = best_of(a.repeat, || {
+        for k in 0..SAFETY_CHECKS {
+            let outcome = black_box(inactive.step(black_box(k)));
+            if outcome != FilterOutcome::Inactive {
+                wrong.get_or_insert((k, outcome));
+            }
+        }
+    });
+    if let Some((k, outcome)) = wrong {
+        anyhow::bail!("inactive safety step {k}: {outcome:?}, not Inactive");
+    }
+    let construct = best_of(a.repeat, || {
+        for _ in 0..SAFETY_CONSTRUCTIONS {
+            black_box(bench_cases::new_safety_filter());
+        }
+    });
+    let us_solve = solve * 1e6 / SAFETY_SOLVES as f64;
+    let us_check = check * 1e6 / SAFETY_CHECKS as f64;
+    let us_construct = construct * 1e6 / SAFETY_CONSTRUCTIONS as f64;
+    if a.json {
+        let out = json!({
+            "benchmark": "safety", "rotors": bench_cases::ROTORS,
+            "repeat": a.repeat, "threads": 1, "kernels": kernels(),
+            "active": { "solves": SAFETY_SOLVES, "us_per_solve": us_solve, "mean_iterations": mean_iterations },
+            "inactive": { "checks": SAFETY_CHECKS, "us_per_check": us_check },
+            "construction": { "constructions": SAFETY_CONSTRUCTIONS, "us_per_construction": us_construct },
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "safety filter, {} rotors, 1 thread, {} kernels (best of {}):\n  active:   {:.2} µs per QP solve, {:.1} iterations on average ({} solves)\n  inactive: {:.3} µs per check ({} checks)\n  new:      {:.2} µs per construction ({})",
+            bench_cases::ROTORS, kernels(), a.repeat,
+            us_solve, mean_iterations, SAFETY_SOLVES,
+            us_check, SAFETY_CHECKS,
+            us_construct, SAFETY_CONSTRUCTIONS
+        );
+    }
+    Ok(())
+}
+
+/// Passes over the plan's points per timing; `run_seed` calls per timing.
+const SAMPLING_PASSES: u64 = 4;
+const RUN_SEED_CALLS: u64 = 1_000_000;
+
+fn sampling(a: KernelBenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.repeat >= 1, "--repeat must be at least 1");
+    let methods = [
+        SamplingMethod::MonteCarlo,
+        SamplingMethod::LatinHypercube,
+        SamplingMethod::Sobol,
+    ];
+    let mut per_point = serde_json::Map::new();
+    let mut lines = Vec::new();
+    for method in methods {
+        let plan = bench_cases::sampling_plan(method);
+        let mut buf = [0.0; bench_cases::SAMPLING_DIMS];
+        let best = best_of(a.repeat, || {
+            for _ in 0..SAMPLING_PASSES {
+                for i in 0..bench_cases::SAMPLING_RUNS {
+                    plan.point(black_box(i), &mut buf);
+                    black_box(&buf);
+                }
+            }
+        });
+        let ns = best * 1e9 / (SAMPLING_PASSES * bench_cases::SAMPLING_RUNS) as f64;
+        let name = serde_json::to_value(method)?
+            .as_str()
+            .expect("a sampling method serialises as its name")
+            .to_string();
+        lines.push(format!("  {name}: {ns:.1} ns per point"));
+        per_point.insert(name, json!(ns));
+    }
+    let best = best_of(a.repeat, || {
+        for i in 0..RUN_SEED_CALLS {
+            black_box(run_seed(3, black_box(i)));
+        }
+    });
+    let ns_seed = best * 1e9 / RUN_SEED_CALLS as f64;
+    if a.json {
+        let out = json!({
+            "benchmark": "sampling", "dims": bench_cases::SAMPLING_DIMS,
+            "runs": bench_cases::SAMPLING_RUNS, "passes": SAMPLING_PASSES,
+            "repeat": a.repeat, "threads": 1, "kernels": kernels(),
+            "ns_per_point": per_point,
+            "run_seed": { "calls": RUN_SEED_CALLS, "ns_per_call": ns_seed },
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "sampling plan, {} runs × {} dimensions, 1 thread, {} kernels (best of {} × {} passes):\n{}\n  run_seed: {:.2} ns per call ({} calls)",
+            bench_cases::SAMPLING_RUNS, bench_cases::SAMPLING_DIMS, kernels(), a.repeat,
+            SAMPLING_PASSES, lines.join("\n"), ns_seed, RUN_SEED_CALLS
+        );
+    }
+    Ok(())
 }
 
 fn stats(a: StatsBenchArgs) -> anyhow::Result<()> {

@@ -4,19 +4,14 @@
 //! the middle of a campaign and a restart that completes it exactly.
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, UInt64Type};
-use arrow_array::{Array, RecordBatch};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use serde_json::Value;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use crate::support::textbook::{close, type7, wilson};
+use crate::support::{batches, f64s, repo, temp_dir, trues, u64s, wait_for, wait_until};
 
 struct Server {
     child: Child,
@@ -24,6 +19,7 @@ struct Server {
 }
 
 impl Server {
+    /// Starts `gauntlet serve` on `data` and returns once `/healthz` answers 200.
     fn start(data: &Path) -> Self {
         let port = std::net::TcpListener::bind("127.0.0.1:0")
             .unwrap()
@@ -46,18 +42,16 @@ impl Server {
             .stderr(Stdio::inherit())
             .spawn()
             .expect("gauntlet serve starts");
-        let s = Self {
+        let mut s = Self {
             child,
             base: format!("http://127.0.0.1:{port}"),
         };
-        let start = Instant::now();
-        while s.get("/healthz").0 != 200 {
-            assert!(
-                start.elapsed() < Duration::from_secs(30),
-                "server never came up"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        wait_until(Duration::from_secs(30), "the server's /healthz", || {
+            if let Some(status) = s.child.try_wait().unwrap() {
+                panic!("gauntlet serve exited ({status}) before answering /healthz");
+            }
+            s.get("/healthz").0 == 200
+        });
         s
     }
 
@@ -105,16 +99,16 @@ impl Server {
         v["id"].as_str().unwrap().to_string()
     }
 
+    /// The campaign's status object once its status is `status`.
     fn wait(&self, id: &str, status: &str, limit: Duration) -> Value {
-        let start = Instant::now();
-        loop {
+        wait_for(limit, &format!("{id} to become {status}"), || {
             let v = self.json(&format!("/v1/campaigns/{id}"));
             if v["status"] == status {
-                return v;
+                Ok(v)
+            } else {
+                Err(v)
             }
-            assert!(start.elapsed() < limit, "{id} never {status}: {v}");
-            std::thread::sleep(Duration::from_millis(100));
-        }
+        })
     }
 
     fn kill9(mut self) {
@@ -131,66 +125,11 @@ impl Drop for Server {
     }
 }
 
-fn batches(parquet: Vec<u8>) -> Vec<RecordBatch> {
-    ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(parquet))
-        .unwrap()
-        .build()
-        .unwrap()
-        .map(|b| b.unwrap())
-        .collect()
-}
-
-fn f64s(batches: &[RecordBatch], col: &str) -> Vec<Option<f64>> {
-    batches
-        .iter()
-        .flat_map(|b| {
-            let a = b.column_by_name(col).unwrap().as_primitive::<Float64Type>();
-            (0..a.len())
-                .map(|i| a.is_valid(i).then(|| a.value(i)))
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
-
-fn u64s(batches: &[RecordBatch], col: &str) -> Vec<u64> {
-    batches
-        .iter()
-        .flat_map(|b| {
-            b.column_by_name(col)
-                .unwrap()
-                .as_primitive::<UInt64Type>()
-                .values()
-                .to_vec()
-        })
-        .collect()
-}
-
-/// Wilson score interval at 95 %, by its formula.
-fn wilson(k: usize, n: usize) -> (f64, f64) {
-    let (k, n) = (k as f64, n as f64);
-    let z = 1.959_963_984_540_054_f64;
-    let p = k / n;
-    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
-    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
-}
-
-/// numpy's default quantile: sort, h = (n − 1) q, interpolate.
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let h = (sorted.len() - 1) as f64 * q;
-    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
-}
-
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0)
-}
-
 #[test]
 fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly() {
-    let data = std::env::temp_dir().join(format!("gauntlet-serve-e2e-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&data);
-    let server = Server::start(&data);
+    // Outlives both servers (the second resumes from what the first left).
+    let data = temp_dir("serve-e2e");
+    let server = Server::start(data.path());
 
     // The README's smoke campaign, as `curl --data-binary @campaigns/smoke.toml` sends it.
     let smoke = std::fs::read_to_string(repo().join("campaigns/smoke.toml")).unwrap();
@@ -209,18 +148,10 @@ fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly
     let n: usize = b.iter().map(|b| b.num_rows()).sum();
     assert_eq!(n, 24);
     assert_eq!(stats["runs"].as_u64(), Some(24));
-    let success: usize = b
-        .iter()
-        .map(|b| {
-            b.column_by_name("success")
-                .unwrap()
-                .as_boolean()
-                .true_count()
-        })
-        .sum();
+    let success = trues(&b, "success");
     let s = &stats["all"]["success"];
     assert_eq!(s["count"].as_u64(), Some(success as u64));
-    let (lo, hi) = wilson(success, n);
+    let [lo, hi] = wilson(success, n);
     assert!(
         close(s["wilson_95"][0].as_f64().unwrap(), lo),
         "{s} vs {lo}"
@@ -236,7 +167,7 @@ fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly
             .count();
         let got = &stats["all"]["barrier_violation"][h];
         assert_eq!(got["count"].as_u64(), Some(k as u64), "{h}");
-        let (lo, hi) = wilson(k, n);
+        let [lo, hi] = wilson(k, n);
         assert!(
             close(got["wilson_95"][0].as_f64().unwrap(), lo),
             "{h}: {got}"
@@ -257,7 +188,7 @@ fn smoke_campaign_stats_match_the_parquet_and_a_kill_9_restart_completes_exactly
         assert_eq!(got["count"].as_u64(), Some(v.len() as u64), "{m}");
         for (k, q) in [("p50", 0.5), ("p90", 0.9), ("p99", 0.99)] {
             assert!(
-                close(got[k].as_f64().unwrap(), quantile(&v, q)),
+                close(got[k].as_f64().unwrap(), type7(&v, q)),
                 "{m} {k}: {got}"
             );
         }
@@ -284,26 +215,26 @@ mass_scale = { dist = "uniform", low = 0.8, high = 1.2 }
 wind_speed_m_s = { dist = "uniform", low = 0.0, high = 6.0 }
 "#;
     let long_id = server.submit(long);
-    let start = Instant::now();
-    loop {
-        let s = server.json(&format!("/v1/campaigns/{long_id}/stats"));
-        assert!(s["runs"].as_u64() <= s["done"].as_u64(), "{s}");
-        if s["runs"].as_u64() > Some(0) {
-            assert_eq!(
-                s["status"], "running",
-                "killed too late to test a resume: {s}"
-            );
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(300),
-            "no part written: {s}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_for(
+        Duration::from_secs(300),
+        &format!("runs of {long_id} in its parts"),
+        || {
+            let s = server.json(&format!("/v1/campaigns/{long_id}/stats"));
+            assert!(s["runs"].as_u64() <= s["done"].as_u64(), "{s}");
+            if s["runs"].as_u64() > Some(0) {
+                assert_eq!(
+                    s["status"], "running",
+                    "killed too late to test a resume: {s}"
+                );
+                Ok(())
+            } else {
+                Err(s)
+            }
+        },
+    );
     server.kill9();
 
-    let server = Server::start(&data);
+    let server = Server::start(data.path());
     let list = server.json("/v1/campaigns");
     let ids: Vec<&str> = list["campaigns"]
         .as_array()
@@ -326,6 +257,4 @@ wind_speed_m_s = { dist = "uniform", low = 0.0, high = 6.0 }
         "/v1/campaigns/{id}/stats?metrics=mae_z_m,rrmse_pos_pct,wall_time_ms"
     ));
     assert_eq!(again["all"], stats["all"]);
-    drop(server);
-    std::fs::remove_dir_all(&data).ok();
 }

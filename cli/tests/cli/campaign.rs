@@ -1,21 +1,13 @@
 //! Campaigns end to end through the real binary: determinism across thread
-//! counts, replay, kill -9 and resume, bad specs.
+//! counts, replay, kill -9 and resume, Ctrl-C, bad specs.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::time::Duration;
 
-fn gauntlet(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-        .args(args)
-        .output()
-        .expect("the gauntlet binary runs")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let p = std::env::temp_dir().join(format!("gauntlet-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&p);
-    p
-}
+use crate::support::{
+    complete_parts, gauntlet, gauntlet_ok, rows, stdout_json, temp_dir, wait_until,
+};
 
 /// A spec of `runs` short hover flights with dispersed mass and wind, inline scenario.
 fn short_spec(dir: &Path, runs: u64) -> PathBuf {
@@ -51,68 +43,13 @@ onset_s = {{ dist = "uniform", low = 1.0, high = 3.0 }}
     path
 }
 
-/// Every row of a campaign as JSON (f64 as bits), without the wall time (which is not reproducible).
-fn rows(dir: &Path) -> Vec<serde_json::Value> {
-    let mut out = Vec::new();
-    let mut parts: Vec<_> = std::fs::read_dir(dir.join("runs"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    parts.sort();
-    for p in parts {
-        let file = std::fs::File::open(&p).unwrap();
-        let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
-            .unwrap()
-            .build()
-            .unwrap();
-        for batch in reader {
-            let batch = batch.unwrap();
-            let schema = batch.schema();
-            for row in 0..batch.num_rows() {
-                let mut obj = serde_json::Map::new();
-                for (c, field) in schema.fields().iter().enumerate() {
-                    obj.insert(field.name().clone(), cell(batch.column(c).as_ref(), row));
-                }
-                obj.remove("wall_time_ms");
-                out.push(serde_json::Value::Object(obj));
-            }
-        }
-    }
-    out.sort_by_key(|v| v["run_index"].as_u64().unwrap());
-    out
-}
-
-fn cell(col: &dyn arrow_array::Array, row: usize) -> serde_json::Value {
-    use arrow_array::cast::AsArray;
-    use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
-    use arrow_schema::DataType;
-    if col.is_null(row) {
-        return serde_json::Value::Null;
-    }
-    match col.data_type() {
-        DataType::Utf8 => serde_json::json!(col.as_string::<i32>().value(row)),
-        DataType::UInt64 => serde_json::json!(col.as_primitive::<UInt64Type>().value(row)),
-        DataType::UInt32 => serde_json::json!(col.as_primitive::<UInt32Type>().value(row)),
-        // Bits, so NaN compares equal and nothing is rounded.
-        DataType::Float64 => {
-            serde_json::json!(col.as_primitive::<Float64Type>().value(row).to_bits())
-        }
-        DataType::Boolean => serde_json::json!(col.as_boolean().value(row)),
-        DataType::List(_) => {
-            let list = col.as_list::<i32>().value(row);
-            serde_json::Value::Array((0..list.len()).map(|i| cell(list.as_ref(), i)).collect())
-        }
-        other => panic!("unexpected column type {other}"),
-    }
-}
-
 #[test]
 fn same_parquet_content_at_one_and_two_threads_and_replay_matches() {
-    let base = tmp("threads");
-    let spec = short_spec(&base, 20);
-    let (one, two) = (base.join("one"), base.join("two"));
+    let base = temp_dir("threads");
+    let spec = short_spec(base.path(), 20);
+    let (one, two) = (base.path().join("one"), base.path().join("two"));
     for (dir, threads) in [(&one, "1"), (&two, "2")] {
-        let out = gauntlet(&[
+        gauntlet_ok(&[
             "campaign",
             "run",
             spec.to_str().unwrap(),
@@ -121,11 +58,6 @@ fn same_parquet_content_at_one_and_two_threads_and_replay_matches() {
             "--threads",
             threads,
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
     }
     let (a, b) = (rows(&one), rows(&two));
     assert_eq!(a.len(), 20);
@@ -144,7 +76,7 @@ fn same_parquet_content_at_one_and_two_threads_and_replay_matches() {
     assert_eq!(indices, (0..20).collect::<Vec<_>>());
     // Re-flying any run alone gives its stored report bit for bit.
     for k in ["0", "7", "19"] {
-        let out = gauntlet(&[
+        let out = gauntlet_ok(&[
             "campaign",
             "replay",
             one.to_str().unwrap(),
@@ -152,20 +84,14 @@ fn same_parquet_content_at_one_and_two_threads_and_replay_matches() {
             k,
             "--json",
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        assert_eq!(v["identical_to_stored"], true, "run {k}");
+        assert_eq!(stdout_json(&out)["identical_to_stored"], true, "run {k}");
     }
-    std::fs::remove_dir_all(&base).ok();
 }
 
-/// Starts `campaign run` on 2 threads and returns once its first complete part exists.
+/// Starts `campaign run` on 2 threads and returns once its first complete
+/// part exists (panics if none appears within 120 s).
 fn run_until_first_part(spec: &Path, dir: &Path) -> std::process::Child {
-    let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
         .args([
             "campaign",
             "run",
@@ -179,27 +105,28 @@ fn run_until_first_part(spec: &Path, dir: &Path) -> std::process::Child {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    let complete_parts = || {
-        std::fs::read_dir(dir.join("runs")).map_or(0, |d| {
-            d.filter(|e| {
-                e.as_ref()
-                    .is_ok_and(|e| e.path().extension().is_some_and(|x| x == "parquet"))
-            })
-            .count()
-        })
-    };
-    while complete_parts() == 0 && std::time::Instant::now() < deadline {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_until(
+        Duration::from_secs(120),
+        &format!("a first complete part in {}", dir.display()),
+        || {
+            if complete_parts(dir) > 0 {
+                return true;
+            }
+            // A run that exited without a part will never write one: fail fast.
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("campaign run exited ({status}) without writing a part");
+            }
+            false
+        },
+    );
     child
 }
 
 #[test]
 fn kill_9_mid_campaign_then_resume_records_every_run_once() {
-    let base = tmp("kill");
-    let spec = short_spec(&base, 600);
-    let dir = base.join("c");
+    let base = temp_dir("kill");
+    let spec = short_spec(base.path(), 600);
+    let dir = base.path().join("c");
     let mut child = run_until_first_part(&spec, &dir);
     child.kill().unwrap(); // SIGKILL, without warning
     child.wait().unwrap();
@@ -208,18 +135,13 @@ fn kill_9_mid_campaign_then_resume_records_every_run_once() {
         before > 0 && before < 600,
         "killed with {before} runs recorded"
     );
-    let out = gauntlet(&[
+    gauntlet_ok(&[
         "campaign",
         "resume",
         dir.to_str().unwrap(),
         "--threads",
         "2",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let all = rows(&dir);
     let mut indices: Vec<u64> = all
         .iter()
@@ -239,22 +161,19 @@ fn kill_9_mid_campaign_then_resume_records_every_run_once() {
     };
     let parts_before = listing(&dir);
     let meta_before = std::fs::read_to_string(dir.join("campaign.json")).unwrap();
-    assert!(gauntlet(&["campaign", "resume", dir.to_str().unwrap()])
-        .status
-        .success());
+    gauntlet_ok(&["campaign", "resume", dir.to_str().unwrap()]);
     assert_eq!(listing(&dir), parts_before);
     assert_eq!(
         std::fs::read_to_string(dir.join("campaign.json")).unwrap(),
         meta_before
     );
-    std::fs::remove_dir_all(&base).ok();
 }
 
 #[test]
 fn ctrl_c_stops_cleanly_keeping_finished_runs() {
-    let base = tmp("sigint");
-    let spec = short_spec(&base, 600);
-    let dir = base.join("c");
+    let base = temp_dir("sigint");
+    let spec = short_spec(base.path(), 600);
+    let dir = base.path().join("c");
     let child = run_until_first_part(&spec, &dir);
     // SIGINT, as Ctrl-C sends it.
     assert!(Command::new("kill")
@@ -275,28 +194,23 @@ fn ctrl_c_stops_cleanly_keeping_finished_runs() {
     );
     assert!(kept > 0 && kept < 600, "{kept}");
     // Every finished run was kept: resume flies only the rest.
-    assert!(gauntlet(&["campaign", "resume", dir.to_str().unwrap()])
-        .status
-        .success());
+    gauntlet_ok(&["campaign", "resume", dir.to_str().unwrap()]);
     assert_eq!(rows(&dir).len(), 600);
-    std::fs::remove_dir_all(&base).ok();
 }
 
 #[test]
 fn summary_reports_success_with_intervals_grouped() {
-    let base = tmp("summary");
-    let spec = short_spec(&base, 12);
-    let dir = base.join("c");
-    assert!(gauntlet(&[
+    let base = temp_dir("summary");
+    let spec = short_spec(base.path(), 12);
+    let dir = base.path().join("c");
+    gauntlet_ok(&[
         "campaign",
         "run",
         spec.to_str().unwrap(),
         "--out",
-        dir.to_str().unwrap()
-    ])
-    .status
-    .success());
-    let out = gauntlet(&[
+        dir.to_str().unwrap(),
+    ]);
+    let out = gauntlet_ok(&[
         "campaign",
         "summary",
         dir.to_str().unwrap(),
@@ -305,12 +219,7 @@ fn summary_reports_success_with_intervals_grouped() {
         "--clopper-pearson",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = stdout_json(&out);
     assert_eq!(v["runs_recorded"], 12);
     // Recount from the rows: the success rate equals successes / runs.
     let successes = rows(&dir).iter().filter(|r| r["success"] == true).count();
@@ -334,13 +243,12 @@ fn summary_reports_success_with_intervals_grouped() {
         "{}",
         String::from_utf8_lossy(&bad.stderr)
     );
-    std::fs::remove_dir_all(&base).ok();
 }
 
 #[test]
 fn bad_specs_say_what_is_wrong() {
-    let base = tmp("bad");
-    std::fs::create_dir_all(&base).unwrap();
+    let base = temp_dir("bad");
+    let base = base.path();
     let cases = [
         ("name = \"x\"\nseed = 1\nruns = 4\nscenario = \"paper/s3\"\ncolour = 1\n", "colour"),
         ("name = \"x\"\nseed = 1\nruns = 0\nscenario = \"paper/s3\"\n", "runs"),
@@ -369,5 +277,4 @@ fn bad_specs_say_what_is_wrong() {
             "case {k}: {err}"
         );
     }
-    std::fs::remove_dir_all(&base).ok();
 }

@@ -1,19 +1,18 @@
 //! `gauntlet campaign summary` on a real campaign, checked against an
-//! independent recomputation from the rows: read with the api's own
-//! `read_part` (not polars), intervals by Wilson's closed form, quantiles
-//! by sorting.
+//! independent recomputation from the rows: read with the campaign
+//! library's own `read_part` (not polars), intervals by Wilson's closed
+//! form, quantiles by sorting.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::{json, Value};
 
 use gauntlet_campaign::parquet_io::read_part;
 use gauntlet_campaign::row::RunRow;
 
-/// z = Φ⁻¹(0.975).
-const Z: f64 = 1.959_963_984_540_054;
+use crate::support::textbook::{close, type7, wilson};
+use crate::support::{gauntlet_ok, stdout_json, temp_dir};
 
 /// The summary's default metrics (as `gauntlet_reports::DEFAULT_METRICS`).
 const METRICS: [&str; 8] = [
@@ -27,18 +26,10 @@ const METRICS: [&str; 8] = [
     "wall_time_ms",
 ];
 
-fn gauntlet(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-        .args(args)
-        .output()
-        .expect("the gauntlet binary runs")
-}
-
 /// `runs` one-second hovers (300 make three parts of at most 128 runs) with 0–3 rotor
 /// faults at 0.2–0.8 s and dispersed mass and wind; success needs a
 /// position RRMSE under 0.3 %, so some runs fail.
 fn run_campaign(base: &Path, runs: u64) -> PathBuf {
-    std::fs::create_dir_all(base).unwrap();
     let spec = base.join("spec.toml");
     std::fs::write(
         &spec,
@@ -68,7 +59,7 @@ max_rrmse_pos_pct = 0.3
     )
     .unwrap();
     let dir = base.join("c");
-    let out = gauntlet(&[
+    gauntlet_ok(&[
         "campaign",
         "run",
         spec.to_str().unwrap(),
@@ -76,11 +67,6 @@ max_rrmse_pos_pct = 0.3
         dir.to_str().unwrap(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     dir
 }
 
@@ -112,29 +98,17 @@ fn violation(row: &RunRow, h: usize) -> bool {
     })
 }
 
-/// Type 7 on a sorted slice: `h = (m − 1) q`, `x⌊h⌋ + (h − ⌊h⌋)(x⌊h⌋+1 − x⌊h⌋)`.
-fn type7(sorted: &[f64], q: f64) -> f64 {
-    let h = (sorted.len() - 1) as f64 * q;
-    let j = h.floor() as usize;
-    let next = sorted[(j + 1).min(sorted.len() - 1)];
-    sorted[j] + (h - j as f64) * (next - sorted[j])
+/// The outcome as the summary names it (its serialised form).
+fn outcome_name(row: &RunRow) -> String {
+    serde_json::to_value(&row.outcome)
+        .unwrap()
+        .as_str()
+        .expect("an outcome serialises as a string")
+        .to_string()
 }
 
-/// Wilson's textbook closed form.
-fn wilson(k: usize, n: usize) -> [f64; 2] {
-    let (k, n) = (k as f64, n as f64);
-    let p = k / n;
-    let half = Z * (p * (1.0 - p) / n + Z * Z / (4.0 * n * n)).sqrt();
-    let d = 1.0 + Z * Z / n;
-    [
-        (p + Z * Z / (2.0 * n) - half) / d,
-        (p + Z * Z / (2.0 * n) + half) / d,
-    ]
-}
-
-fn close(got: &Value, want: f64) -> bool {
-    got.as_f64()
-        .is_some_and(|g| (g - want).abs() <= 1e-12 * want.abs().max(1.0))
+fn close_json(got: &Value, want: f64) -> bool {
+    got.as_f64().is_some_and(|g| close(g, want))
 }
 
 /// Checks one group of the summary JSON against `rows`.
@@ -143,10 +117,13 @@ fn check_group(g: &Value, rows: &[&RunRow], what: &str) {
     assert_eq!(g["runs"], n, "{what}");
     let rate = |v: &Value, k: usize, name: &str| {
         assert_eq!(v["count"], k, "{what} {name}");
-        assert!(close(&v["rate"], k as f64 / n as f64), "{what} {name}: {v}");
+        assert!(
+            close_json(&v["rate"], k as f64 / n as f64),
+            "{what} {name}: {v}"
+        );
         let [lo, hi] = wilson(k, n);
         assert!(
-            close(&v["wilson_95"][0], lo) && close(&v["wilson_95"][1], hi),
+            close_json(&v["wilson_95"][0], lo) && close_json(&v["wilson_95"][1], hi),
             "{what} {name}: {v} vs [{lo}, {hi}]"
         );
     };
@@ -161,7 +138,7 @@ fn check_group(g: &Value, rows: &[&RunRow], what: &str) {
     }
     let mut outcomes = BTreeMap::new();
     for r in rows {
-        *outcomes.entry(r.outcome.clone()).or_insert(0u64) += 1;
+        *outcomes.entry(outcome_name(r)).or_insert(0u64) += 1;
     }
     assert_eq!(g["outcomes"], json!(outcomes), "{what}");
     for m in METRICS {
@@ -189,16 +166,19 @@ fn check_group(g: &Value, rows: &[&RunRow], what: &str) {
             ("max", values[values.len() - 1]),
             ("mean", mean),
         ] {
-            assert!(close(&s[k], want), "{what} {m} {k}: {} vs {want}", s[k]);
+            assert!(
+                close_json(&s[k], want),
+                "{what} {m} {k}: {} vs {want}",
+                s[k]
+            );
         }
     }
 }
 
 #[test]
 fn summary_json_equals_a_recomputation_from_the_rows() {
-    let base = std::env::temp_dir().join(format!("gauntlet-summary-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&base);
-    let dir = run_campaign(&base, 300);
+    let base = temp_dir("summary");
+    let dir = run_campaign(base.path(), 300);
     let mut parts: Vec<PathBuf> = std::fs::read_dir(dir.join("runs"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -213,7 +193,7 @@ fn summary_json_equals_a_recomputation_from_the_rows() {
         "the criteria split the runs: {successes}"
     );
 
-    let out = gauntlet(&[
+    let out = gauntlet_ok(&[
         "campaign",
         "summary",
         dir.to_str().unwrap(),
@@ -221,12 +201,7 @@ fn summary_json_equals_a_recomputation_from_the_rows() {
         "fault_count",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = stdout_json(&out);
     assert_eq!(
         (
             v["runs"].clone(),
@@ -256,14 +231,13 @@ fn summary_json_equals_a_recomputation_from_the_rows() {
     }
 
     // The table shows the same figures.
-    let text = gauntlet(&[
+    let text = gauntlet_ok(&[
         "campaign",
         "summary",
         dir.to_str().unwrap(),
         "--by",
         "fault_count",
     ]);
-    assert!(text.status.success());
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(
         text.contains("300 of 300 runs recorded") && text.contains("all: 300 runs"),
@@ -276,7 +250,7 @@ fn summary_json_equals_a_recomputation_from_the_rows() {
     assert!(text.contains("fault_count = 0:"), "{text}");
 
     // Clopper–Pearson when asked; failed_rotors groups have list keys.
-    let out = gauntlet(&[
+    let out = gauntlet_ok(&[
         "campaign",
         "summary",
         dir.to_str().unwrap(),
@@ -285,12 +259,7 @@ fn summary_json_equals_a_recomputation_from_the_rows() {
         "--clopper-pearson",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = stdout_json(&out);
     let cp = &v["all"]["success"]["clopper_pearson_95"];
     assert!(cp[0].as_f64().unwrap() < cp[1].as_f64().unwrap());
     for g in v["groups"].as_array().unwrap() {
@@ -298,30 +267,21 @@ fn summary_json_equals_a_recomputation_from_the_rows() {
         let n = rows.iter().filter(|r| r.failed_rotors == key).count();
         assert_eq!(g["runs"], n, "{key:?}");
     }
-    std::fs::remove_dir_all(&base).ok();
 }
 
 #[test]
 fn summary_of_a_campaign_without_parts_is_zero_runs() {
-    let base = std::env::temp_dir().join(format!("gauntlet-summary-empty-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&base);
-    let dir = run_campaign_dir_without_runs(&base);
-    let out = gauntlet(&["campaign", "summary", dir.to_str().unwrap(), "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let base = temp_dir("summary-empty");
+    let dir = run_campaign_dir_without_runs(base.path());
+    let v = stdout_json(&gauntlet_ok(&[
+        "campaign",
+        "summary",
+        dir.to_str().unwrap(),
+        "--json",
+    ]));
     assert_eq!(v["runs"], 0);
     assert_eq!(v["all"]["success"]["rate"], Value::Null);
-    let text = gauntlet(&["campaign", "summary", dir.to_str().unwrap()]);
-    assert!(
-        text.status.success(),
-        "{}",
-        String::from_utf8_lossy(&text.stderr)
-    );
-    std::fs::remove_dir_all(&base).ok();
+    gauntlet_ok(&["campaign", "summary", dir.to_str().unwrap()]);
 }
 
 /// A campaign directory as `campaign run` leaves it before its first part:

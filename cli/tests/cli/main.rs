@@ -1,0 +1,11 @@
+//! The `gauntlet` binary end to end: what a user types and what they get.
+//! One test binary, one module per topic, shared helpers in `support`.
+
+mod support;
+
+mod bench;
+mod campaign;
+mod fly;
+mod plant;
+mod serve;
+mod summary;

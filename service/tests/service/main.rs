@@ -1,0 +1,17 @@
+//! In-process tests of the service (tower `oneshot` on the real router):
+//! every endpoint, every error, auth, the queue, restart, and the OpenAPI
+//! document against what the handlers do. One test binary; each test starts
+//! its own service on its own temporary directory, so they run in parallel.
+
+mod support;
+
+mod auth;
+mod campaigns;
+mod cancel;
+mod config;
+mod metrics;
+mod openapi;
+mod results;
+mod scheduler;
+mod stats;
+mod submit;
