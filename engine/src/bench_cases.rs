@@ -54,7 +54,7 @@ pub fn fdd_18_rotors(with_attitude_rows: bool) -> FddCase {
     let n = ROTORS;
     let p = MotorParams::default();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let drag = 3.336e-4; // N m s², DESIGN.md §2
+    let drag = 3.336e-4; // N m s², docs/design-choices.md §2
     let fdd = Fdd::new(&FddConfig::default(), &p, n, drag, &vec![203.0; n])
         .expect("the default FDD tuning is valid");
     let mut draw = |mean: f64, sigma: f64| -> Vec<Vec<f64>> {

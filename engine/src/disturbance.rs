@@ -8,7 +8,7 @@ use crate::config_error::{finite, ConfigError};
 
 /// Eq. 70's torque signal times `scale`. The paper's 0.1 N m is tiny for a
 /// 450 kg vehicle; scale 1 reproduces the paper, campaigns may scale it up and
-/// 0 turns it off (DESIGN.md §3.15).
+/// 0 turns it off (docs/design-choices.md §3.15).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DisturbanceTorque {

@@ -46,7 +46,7 @@ pub struct RotorLoad {
     pub thrust_n: f64,
     /// Aerodynamic drag torque α_j τ_j on the shaft \[N m\] (eqs. 16c, 72b).
     pub torque_nm: f64,
-    /// In-plane force α_j H_j, body x and y \[N\] (eqs. 16b, 72c, DESIGN.md §3.12).
+    /// In-plane force α_j H_j, body x and y \[N\] (eqs. 16b, 72c, docs/design-choices.md §3.12).
     pub h_force_b: [f64; 2],
     /// Rod download along +z_B \[N\] (eq. 9).
     pub rod_force_n: f64,
@@ -162,7 +162,7 @@ pub fn airframe_loads(
             let tip = omega[k] * radius;
             v_h[k] = (vrx[k] * vrx[k] + vry[k] * vry[k]).sqrt();
             turning[k] = on;
-            lc[k] = if on { -vrz[k] / tip } else { 0.0 }; // eq. 18a in NED (DESIGN.md §3.2)
+            lc[k] = if on { -vrz[k] / tip } else { 0.0 }; // eq. 18a, docs/design-choices.md §3.2
             mu[k] = if on { v_h[k] / tip } else { 0.0 }; // eq. 18d
             li[k] = if on { guess[k] } else { lambda_hover };
         }
@@ -214,16 +214,17 @@ pub fn airframe_loads(
             thrust[k] = if on { a * k_g * dff * c.cf * w2 } else { 0.0 };
             // Eqs. 16c, 72b.
             torque[k] = if on { a * dtf * c.ctau * w2 } else { 0.0 };
-            // Eq. 16b, opposing the in-plane airspeed (DESIGN.md §3.12), eq. 72c.
+            // Eq. 16b, opposing the in-plane airspeed (docs/design-choices.md §3.12), eq. 72c.
             let h = a * dff * c.ch * w2;
             let h_on = on & opt.h_forces & (v_h[k] > 1e-9);
             h_x[k] = if h_on { -h * vrx[k] / v_h[k] } else { 0.0 };
             h_y[k] = if h_on { -h * vry[k] / v_h[k] } else { 0.0 };
             li[k] = if on { li[k] } else { 0.0 };
             induced[k] = if on { li[k] * (om * radius) } else { 0.0 };
-            // Eq. 9: 3·½ρ C_D,rod S_rod x|x|, x = −w_R + v_i (DESIGN.md §3.2). A
-            // rotor at effectiveness α makes α of its thrust, so by momentum
-            // theory its slipstream is √α of v_i (our reading; eq. 72 is silent).
+            // Eq. 9: 3·½ρ C_D,rod S_rod x|x|, x = −w_R + v_i
+            // (docs/design-choices.md §3.2). A rotor at effectiveness α makes α
+            // of its thrust, so by momentum theory its slipstream is √α of v_i
+            // (our reading; eq. 72 is silent).
             let slipstream = if a == 1.0 { 1.0 } else { a.sqrt() };
             let x = -vrz[k] + slipstream * induced[k];
             rod[k] = if opt.rod_drag {

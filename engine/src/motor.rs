@@ -1,5 +1,5 @@
 //! BLDC motor with instantaneous current (eqs. 21–23) and the thrust → throttle
-//! inverse the controller uses (DESIGN.md §3.13).
+//! inverse the controller uses (docs/design-choices.md §3.13).
 
 use crate::vehicle::MotorParams;
 
@@ -27,7 +27,7 @@ fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-/// Rotor acceleration, eq. 23 (with K_t, DESIGN.md §3.4):
+/// Rotor acceleration, eq. 23 (with K_t, docs/design-choices.md §3.4):
 /// I_R dω/dt = K_t I − B_m ω − τ_load \[rad/s²\], where τ_load is the
 /// aerodynamic drag torque the propeller actually makes.
 #[inline]
@@ -35,7 +35,7 @@ pub fn omega_dot(p: &MotorParams, current_a: f64, omega: f64, load_torque_nm: f6
     (p.kt_nm_per_a * current_a - p.damping_nm_s * omega - load_torque_nm) / p.rotor_inertia_kg_m2
 }
 
-/// Throttle that holds thrust `thrust_n` in steady state, DESIGN.md §3.13:
+/// Throttle that holds thrust `thrust_n` in steady state, docs/design-choices.md §3.13:
 /// ω_c = √(f_c/b), σ = [K_e ω_c + R_a (d ω_c² + B_m ω_c)/K_t]/V_b, clipped to \[0, 1\].
 /// `b` and `d` are the thrust and drag coefficients of eq. 16 (N s², N m s²).
 pub fn throttle_for_thrust(p: &MotorParams, thrust_n: f64, b: f64, d: f64) -> f64 {
@@ -86,14 +86,14 @@ mod tests {
 
     #[test]
     fn hover_time_constant_is_about_40_ms() {
-        // DESIGN.md §2: ≈ 0.04 s at hover (ω ≈ 202.9 rad/s, d = 3.336e-4).
+        // docs/design-choices.md §2: ≈ 0.04 s at hover (ω ≈ 202.9 rad/s, d = 3.336e-4).
         let t = linearised_time_constant(&MotorParams::default(), 202.9, 3.336e-4);
         assert!((t - 0.04).abs() < 0.002, "{t}");
     }
 
     #[test]
     fn max_speed_gives_design_thrust_margin() {
-        // DESIGN.md §2: f_max ≈ 595 N per rotor (T/W ≈ 2.4) from I_max = 150 A.
+        // docs/design-choices.md §2: f_max ≈ 595 N per rotor (T/W ≈ 2.4) from I_max = 150 A.
         let p = MotorParams::default();
         let w = max_steady_speed(&p, 3.336e-4);
         let f_max = 5.957e-3 * w * w;

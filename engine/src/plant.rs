@@ -23,8 +23,9 @@ use crate::wind::{WindConfig, WindDirections};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// RK4 step \[s\]. 10 ms by default, one step per control period: see
-    /// README, "Choice of step" (metrics move < 0.5 % when it halves).
+    /// RK4 step \[s\]. 10 ms by default, one step per control period: halving
+    /// it barely moves the metrics (docs/validation.md, "Convergence of the
+    /// integration step").
     pub dt_s: f64,
     /// Turbulence update interval \[s\], a whole multiple of `dt_s`; the Dryden
     /// sample is held in between, so halving `dt_s` leaves the gust field the same.

@@ -55,7 +55,7 @@ pub struct BodyLoads {
     pub moment_b: Vector3<f64>,
     /// Σ I_R ε_j ω_j along body z \[N m s\]: the rotors' angular momentum (eq. 15).
     pub rotor_momentum_z: f64,
-    /// Σ I_R ε_j ω̇_j \[N m\]: m_IR of eq. 14 (with dω/dt, DESIGN.md §3.4).
+    /// Σ I_R ε_j ω̇_j \[N m\]: m_IR of eq. 14 (with dω/dt, docs/design-choices.md §3.4).
     pub rotor_momentum_z_dot: f64,
 }
 

@@ -1,16 +1,16 @@
 //! BEMT rotor: inflow (eq. 19), coefficients (eqs. 17–18), forces (eq. 16) and
 //! ground effect (eq. 20).
 //!
-//! Normalisation as the paper's: f = ½ρπR⁴ C_f ω², so C_f = 2 C_T (DESIGN.md
-//! §3.1) and eq. 19 reads "BEMT thrust = momentum thrust" with c1, c2, c3 the
-//! coefficients of eq. 17a.
+//! Normalisation as the paper's: f = ½ρπR⁴ C_f ω², so C_f = 2 C_T
+//! (docs/design-choices.md §3.1) and eq. 19 reads "BEMT thrust = momentum
+//! thrust" with c1, c2, c3 the coefficients of eq. 17a.
 
 use crate::vehicle::RotorParams;
 
 /// Inflow ratios of one rotor operating point (eq. 18).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inflow {
-    /// Climb ratio λ_c = −w_R/(ω R_p) (eq. 18a in NED, DESIGN.md §3.2).
+    /// Climb ratio λ_c = −w_R/(ω R_p) (eq. 18a in NED, docs/design-choices.md §3.2).
     pub lambda_c: f64,
     /// Induced inflow ratio λ_i = v_i/(ω R_p) (eq. 18b), ≥ 0.
     pub lambda_i: f64,
@@ -83,9 +83,9 @@ fn newton_start(guess: f64) -> f64 {
 
 /// Solves eq. 19, c1 + c2(λ_i + λ_c) + c3 μ² − 4 λ_i √((λ_i + λ_c)² + μ²) = 0,
 /// for λ_i ≥ 0: Newton–Raphson from `guess` (the previous step's value), with a
-/// bisection fallback on a bracket (DESIGN.md §3.3). Where the left side is
-/// already ≤ 0 at λ_i = 0 (a fast climb, windmilling) the answer is λ_i = 0.
-/// In the vortex-ring state the root found is accepted as is.
+/// bisection fallback on a bracket (docs/design-choices.md §3.3). Where the
+/// left side is already ≤ 0 at λ_i = 0 (a fast climb, windmilling) the answer
+/// is λ_i = 0. In the vortex-ring state the root found is accepted as is.
 pub fn solve_inflow(p: &RotorParams, lambda_c: f64, mu: f64, guess: f64) -> f64 {
     let mu2 = mu * mu;
     let mut x = newton_start(guess);
@@ -213,8 +213,8 @@ pub fn static_inflow(p: &RotorParams) -> f64 {
 
 /// Hayden ground-effect factor (eq. 20) at rotor-plane height `height_m` above
 /// the surface: K_G = 0.9926 + 0.03794 (2R/height)², clamped ≥ 1 since the fit
-/// tends to 0.9926 far from the ground (DESIGN.md §3.11). Below or at the
-/// surface the height is floored at R/4 so the factor stays finite.
+/// tends to 0.9926 far from the ground (docs/design-choices.md §3.11). Below or
+/// at the surface the height is floored at R/4 so the factor stays finite.
 pub fn ground_effect_factor(radius_m: f64, height_m: f64) -> f64 {
     let h = height_m.max(0.25 * radius_m);
     let ratio = 2.0 * radius_m / h;
@@ -238,7 +238,7 @@ mod tests {
 
     #[test]
     fn static_inflow_matches_design_md() {
-        // DESIGN.md §2: λ_i = 0.0781, C_f = 0.0244, C_τ = 0.00229.
+        // docs/design-choices.md §2: λ_i = 0.0781, C_f = 0.0244, C_τ = 0.00229.
         let p = params();
         let li = static_inflow(&p);
         assert!((li - 0.0781).abs() < 1e-4, "{li}");

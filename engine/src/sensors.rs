@@ -1,4 +1,5 @@
-//! Noisy measurements (DESIGN.md §2 sensor noise), drawn from an RNG the caller passes.
+//! Noisy measurements (sensor noise of docs/design-choices.md §2), drawn from an
+//! RNG the caller passes.
 
 use nalgebra::Vector3;
 use rand::Rng;
@@ -155,7 +156,7 @@ mod tests {
             sum2 += (m.position_ned_m.x - 10.0).powi(2);
         }
         let sigma = (sum2 / n as f64).sqrt();
-        // 0.1 m (DESIGN.md §2); the estimate's relative s.e. is 1/√(2n) = 0.5 %.
+        // 0.1 m (docs/design-choices.md §2); the estimate's relative s.e. is 1/√(2n) = 0.5 %.
         assert!((sigma - 0.1).abs() < 0.003, "{sigma}");
     }
 }

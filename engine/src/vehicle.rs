@@ -1,4 +1,4 @@
-//! Vehicle parameters (DESIGN.md §2) and the immutable vehicle every run shares.
+//! Vehicle parameters (docs/design-choices.md §2) and the immutable vehicle every run shares.
 //!
 //! [`VehicleParams`] is what a user writes (TOML, SI units, degrees only in
 //! `_deg` fields); [`Vehicle`] is the validated, derived form the physics uses:
@@ -12,8 +12,8 @@ use crate::config_error::{finite, non_negative, positive, ConfigError};
 
 /// Everything that defines the airframe, its rotors, motors and sensors.
 ///
-/// Defaults are the Volocopter-2X-class values of DESIGN.md §2; a TOML file may
-/// override any subset of fields.
+/// Defaults are the Volocopter-2X-class values of docs/design-choices.md §2; a
+/// TOML file may override any subset of fields.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleParams {
@@ -38,7 +38,7 @@ pub struct VehicleParams {
     pub air_density_kg_m3: f64,
     /// Gravitational acceleration g \[m/s²\].
     pub gravity_m_s2: f64,
-    /// Sensor noise, 1σ (DESIGN.md §2, est).
+    /// Sensor noise, 1σ (docs/design-choices.md §2, est).
     pub sensors: SensorNoise,
 }
 
@@ -69,7 +69,7 @@ pub struct Geometry {
     /// Rings, numbered in order: the first ring's rotors are 1..n₁, and so on.
     /// A ring of one rotor places a rotor anywhere.
     pub rings: Vec<Ring>,
-    /// Spin directions ε_j (±1) per rotor; empty means ε_j = (−1)^j (DESIGN.md §1).
+    /// Spin directions ε_j (±1) per rotor; empty means ε_j = (−1)^j (docs/design-choices.md §1).
     pub spins: Vec<i8>,
 }
 
@@ -94,7 +94,7 @@ pub struct RotorParams {
     /// Propeller radius R_p \[m\] (47 in).
     pub radius_m: f64,
     /// Eq. 17a: C_f = cf0 + cf_mu2 μ² + cf_lambda λ. Eq. 19's c1, c2, c3 are
-    /// cf0, cf_lambda, cf_mu2 (DESIGN.md §3.1).
+    /// cf0, cf_lambda, cf_mu2 (docs/design-choices.md §3.1).
     pub cf0: f64,
     /// Eq. 17a μ² coefficient.
     pub cf_mu2: f64,
@@ -112,7 +112,7 @@ pub struct RotorParams {
     pub ch_mu: f64,
     /// Eq. 17c λμ coefficient.
     pub ch_lambda_mu: f64,
-    /// Below this speed a rotor makes no force (DESIGN.md §3.3) \[rad/s\].
+    /// Below this speed a rotor makes no force (docs/design-choices.md §3.3) \[rad/s\].
     pub min_speed_rad_s: f64,
     /// C_D,rod of each rod under a rotor (eq. 9, est).
     pub rod_drag_coefficient: f64,
@@ -128,7 +128,7 @@ pub struct RotorParams {
 pub struct MotorParams {
     /// Torque constant K_t \[N m/A\] (43 KV class, est).
     pub kt_nm_per_a: f64,
-    /// Back-EMF constant K_e \[V s/rad\]; equal to K_t in SI (DESIGN.md §3.4).
+    /// Back-EMF constant K_e \[V s/rad\]; equal to K_t in SI (docs/design-choices.md §3.4).
     pub ke_v_s_per_rad: f64,
     /// Armature resistance R_a \[Ω\] (est).
     pub resistance_ohm: f64,
@@ -154,7 +154,7 @@ pub struct BodyDrag {
     pub cd_s_z_m2: f64,
 }
 
-/// Sensor noise standard deviations (DESIGN.md §2, est).
+/// Sensor noise standard deviations (docs/design-choices.md §2, est).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorNoise {
@@ -601,7 +601,7 @@ mod tests {
     #[test]
     fn hover_coefficients_match_design_md() {
         let v = Vehicle::new(VehicleParams::default()).unwrap();
-        // DESIGN.md §2: b_s = 5.957e-3, d_s = 3.336e-4, λ_i = 0.0781.
+        // docs/design-choices.md §2: b_s = 5.957e-3, d_s = 3.336e-4, λ_i = 0.0781.
         assert!(
             (v.b_hover / 5.957e-3 - 1.0).abs() < 2e-3,
             "b = {}",

@@ -27,12 +27,11 @@ const NN_STATE_INPUTS: usize = 9;
 /// cannot follow, so the true U alternates with it). With sensor noise v is
 /// also the network's noisiest input (it carries the position and rate noise
 /// times the gains K). Compared in S3, `none` gives lower NMAUEE(U),
-/// RRMSE(Φ) and MAE(z) than `raw` and `motor_lag` (docs/performance.md has
-/// the figures), so it is the default (a deviation from eq. 27, README
-/// "Choices"). Its cost:
-/// a state-only network cannot model the control-dependent effect of a fault
-/// the allocation ignores, so static allocation (Table 4 SCA) loses the vehicle
-/// on some seeds.
+/// RRMSE(Φ) and MAE(z) than `raw` and `motor_lag`, so it is the default, a
+/// deviation from eq. 27 (docs/design-choices.md §7 has the figures). Its
+/// cost: a state-only network cannot model the control-dependent effect of a
+/// fault the allocation ignores, so static allocation (Table 4 SCA) loses the
+/// vehicle on some seeds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum NetworkControlInput {
@@ -56,7 +55,8 @@ pub struct InnerLoopGains {
     pub lambda_s: f64,
     /// k_c, observer feedback (eq. 32). Table 1: 8.
     pub k_c: f64,
-    /// k_s, weight of the estimation error in e_c = s_m − k_s s_s (DESIGN.md §3.6). Table 1: 0.6.
+    /// k_s, weight of the estimation error in e_c = s_m − k_s s_s
+    /// (docs/design-choices.md §3.6). Table 1: 0.6.
     pub k_s: f64,
     /// K = diag(...) of eqs. 33 and 36. Table 1: diag(6, 6, 4, 4).
     pub k: [f64; 4],
@@ -81,7 +81,8 @@ pub struct InnerLoopGains {
     pub epsilon_e: [f64; 4],
     /// The v the network sees (eq. 27; see [`NetworkControlInput`]). Ours: none.
     pub network_control_input: NetworkControlInput,
-    /// Time constant of the `motor_lag` input \[s\] (the motor's, ≈ 0.04 s, DESIGN.md §2).
+    /// Time constant of the `motor_lag` input \[s\] (the motor's, ≈ 0.04 s,
+    /// docs/design-choices.md §2).
     pub control_input_lag_s: f64,
     /// N_n, neurons (§4: 30).
     pub neurons: usize,
@@ -158,7 +159,7 @@ pub struct NominalModel {
 }
 
 impl NominalModel {
-    /// F(x) of eq. 25a with the fourth row g (DESIGN.md §3.5), from Euler rates.
+    /// F(x) of eq. 25a with the fourth row g (docs/design-choices.md §3.5), from Euler rates.
     pub fn f(&self, rates: &Vector4<f64>) -> Vector4<f64> {
         let [ixx, iyy, izz, ixz] = self.inertia;
         let gam = ixx * izz - ixz * ixz;
@@ -439,7 +440,7 @@ impl InnerLoop {
         let e_s = diff_x(&self.x_hat, &x);
         let e_s_dot = self.x_hat_dot - x_dot;
         let s_s = e_s_dot + g.lambda_s * e_s;
-        // Eq. 34 and DESIGN.md §3.6: e_c = s_m − k_s s_s.
+        // Eq. 34 and docs/design-choices.md §3.6: e_c = s_m − k_s s_s.
         let s_m = s - self.gamma_mte;
         let e_c = s_m - g.k_s * s_s;
         // Eq. 27 on the z-scored input ξ = [Φ, ω, v_B, v]; the RBFs read its

@@ -1,12 +1,12 @@
 //! Two-stage fault detection and diagnosis (FDD) of the rotors' loss of
-//! effectiveness, paper §3.3 (eqs. 47–54, Algorithm 1), as read in DESIGN.md
-//! §3.7–3.8.
+//! effectiveness, paper §3.3 (eqs. 47–54, Algorithm 1), as read in
+//! docs/design-choices.md §3.7–3.8.
 //!
 //! **Stage 1** (eqs. 47–50, Algorithm 1 lines 7–19): one adaptive EKF (aEKF)
 //! per motor on x_m = [ω, x2], where x2 = α_j d_j is the rotor's *effective*
-//! drag coefficient \[N m s²\] (the plant's load torque is α_j d_j ω², DESIGN.md
-//! §3.8). Then d̄ = median over rotors of x̂2 (Algorithm 1 line 20), the
-//! "equivalent drag coefficient".
+//! drag coefficient \[N m s²\] (the plant's load torque is α_j d_j ω²,
+//! docs/design-choices.md §3.8). Then d̄ = median over rotors of x̂2
+//! (Algorithm 1 line 20), the "equivalent drag coefficient".
 //!
 //! **Stage 2** (eqs. 51–54): recursive least squares with forgetting λ_f on
 //! ȳ = Φ α, Φ = Mᵀ = [B G diag(u_c); −k2 d̄ diag(ω²)] (a (4+N)×N matrix). The
@@ -34,7 +34,8 @@ const MEDIAN_DRAG_FLOOR_REL: f64 = 1e-3;
 
 /// Tuning of the two-stage FDD. `Default` is Table 1 of the paper for the two
 /// forgetting factors; the paper gives no initial covariances, so those are
-/// engineering choices for DESIGN.md §2's motor and sensors (documented per field).
+/// engineering choices for the motor and sensors of docs/design-choices.md §2
+/// (documented per field).
 ///
 /// Process-noise values are per FDD step (the paper's Q(k) is a discrete-time
 /// covariance), drag values relative to the `drag_init` passed to [`Fdd::new`].
@@ -62,7 +63,7 @@ pub struct FddConfig {
     /// step \[–\] (default 0.01; eq. 50e adapts it).
     pub q0_drag_rel: f64,
     /// Initial measurement noise of ω, √R(0) \[rad/s\] (default 0.5, the rotor
-    /// speed sensor's 1σ, DESIGN.md §2; eq. 50d adapts it).
+    /// speed sensor's 1σ, docs/design-choices.md §2; eq. 50d adapts it).
     pub r0_speed_rad_s: f64,
     /// Floor on √Q₁₁ per step \[rad/s\] after each eq. 50e update (default
     /// 1e-3: tiny; keeps the speed filter from locking onto its model).
@@ -687,7 +688,7 @@ fn motor_ekf_steps(n: usize, ts: f64, z: &[f64], current: &[f64], bank: &mut Ekf
         let m12 = r2 + q12[j];
         let m22 = p22[j] + q22[j];
 
-        // Correction, H = [1 0] (DESIGN.md §3.7). Gain (50b) with R(k−1).
+        // Correction, H = [1 0] (docs/design-choices.md §3.7). Gain (50b) with R(k−1).
         let r_prev = r[j];
         let s = m11 + r_prev;
         let kg1 = m11 / s;
@@ -697,8 +698,8 @@ fn motor_ekf_steps(n: usize, ts: f64, z: &[f64], current: &[f64], bank: &mut Ekf
         // State update (50f).
         let w_post = w_pred + kg1 * d;
         let x2_post = x2_pred + kg2 * d;
-        // Joseph form (50g) with the R that computed K (DESIGN.md §3.7):
-        // (I − K H) = [[1 − K₁, 0], [−K₂, 1]].
+        // Joseph form (50g) with the R that computed K (docs/design-choices.md
+        // §3.7): (I − K H) = [[1 − K₁, 0], [−K₂, 1]].
         let gm = 1.0 - kg1;
         let p11_post = gm * gm * m11 + r_prev * kg1 * kg1;
         let p12_post = gm * (m12 - kg2 * m11) + r_prev * kg1 * kg2;
@@ -795,7 +796,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_distr::StandardNormal;
 
-    const D_S: f64 = 3.336e-4; // N m s², DESIGN.md §2
+    const D_S: f64 = 3.336e-4; // N m s², docs/design-choices.md §2
     const B_S: f64 = 5.957e-3; // N s²
     const HOVER_THRUST: f64 = 245.2; // N per rotor
     const DT: f64 = 0.01; // FDD period, s
@@ -1164,7 +1165,7 @@ mod tests {
         assert!(min_healthy >= 0.8, "healthy {min_healthy}");
     }
 
-    /// Batch eqs. (54) then (53) with M = Φᵀ (DESIGN.md §3.8).
+    /// Batch eqs. (54) then (53) with M = Φᵀ (docs/design-choices.md §3.8).
     fn batch_rls(
         n_prev: &DMatrix<f64>,
         alpha_prev: &nalgebra::DVector<f64>,

@@ -1,5 +1,5 @@
 //! Vertical navigation filter (ours; the paper feeds raw measurements to the
-//! controller, DESIGN.md §2 gives only the sensors' noise).
+//! controller, docs/design-choices.md §2 gives only the sensors' noise).
 //!
 //! Why: the inner loop's composite error e_c carries the altitude measurement
 //! noise multiplied by λ_s k_s (eq. 31, Table 1: 6 × 0.6), ≈ 0.36 m/s at the
@@ -29,9 +29,11 @@ pub struct NavigationConfig {
     /// vertical accelerations left after Û_z in S3.
     pub accel_sigma_m_s2: f64,
     /// 1σ of the altitude measurement the filter assumes \[m\] (the sensor's
-    /// datasheet value, DESIGN.md §2: 0.1 m), whatever the flight's actual noise.
+    /// datasheet value, docs/design-choices.md §2: 0.1 m), whatever the
+    /// flight's actual noise.
     pub position_sigma_m: f64,
-    /// 1σ of the vertical-speed measurement the filter assumes \[m/s\] (DESIGN.md §2: 0.05).
+    /// 1σ of the vertical-speed measurement the filter assumes \[m/s\]
+    /// (docs/design-choices.md §2: 0.05).
     pub velocity_sigma_m_s: f64,
 }
 

@@ -1,6 +1,7 @@
 //! Outer loop (paper §3.5): PD on horizontal position with an extended state
 //! observer (eqs. 66–68), the attitude commands of eq. 69 with saturation, and
-//! the second-order attitude command filter (Table 1's ζ, ω_n, DESIGN.md §3.9).
+//! the second-order attitude command filter (Table 1's ζ, ω_n,
+//! docs/design-choices.md §3.9).
 
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -26,8 +27,9 @@ pub struct OuterLoopGains {
     /// K_Dx = K_Dy (eq. 68). Table 1: 0.45.
     pub kd: [f64; 2],
     /// ESO bandwidth ω_o \[rad/s\]: λ2 = ω_o on the position error (67a), and
-    /// λ1 = 2ω_o, λ0 = ω_o² on the velocity error (67b–c, DESIGN.md §3.9), a
-    /// double pole at −ω_o. Table 1 is silent (ours).
+    /// λ1 = 2ω_o, λ0 = ω_o² on the velocity error (67b–c,
+    /// docs/design-choices.md §3.9), a double pole at −ω_o. Table 1 is silent
+    /// (ours).
     pub eso_bandwidth_rad_s: f64,
     /// Command filter damping ζ (Table 1: 0.6).
     pub filter_zeta: f64,
@@ -68,7 +70,7 @@ impl OuterLoopGains {
     }
 }
 
-/// Linear ESO on one horizontal axis pair (eq. 67, DESIGN.md §3.9).
+/// Linear ESO on one horizontal axis pair (eq. 67, docs/design-choices.md §3.9).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Eso {
     /// ĥ1: position estimate \[m\].

@@ -8,8 +8,8 @@
 //!   minimise ‖u − u_nom‖²   s.t.  A_SF u ≤ b_SF (64),   u_min ≤ u ≤ u_max.
 //! ```
 //!
-//! Barriers (eq. 60, with DESIGN.md §3.10 for NED; altitude = −z, v_d = ż is
-//! positive DOWN):
+//! Barriers (eq. 60, with docs/design-choices.md §3.10 for NED; altitude = −z,
+//! v_d = ż is positive DOWN):
 //!
 //! | barrier | definition | kind | condition (63) |
 //! |---|---|---|---|
@@ -36,7 +36,8 @@
 //!   errors. With P⊥ constant: ḣ1 = −2 e⊥ᵀ ė and
 //!   ḧ1 = −2 ‖P⊥ ė‖² − 2 e⊥ᵀ (p̈ − p̈_d), ė = v − ṗ_d (from eqs. 60a, 61, 62a).
 //!   When ‖ṗ_d‖ is below [`SafetyConfig::projection_min_speed_m_s`] (0.1 m/s,
-//!   DESIGN.md §3.10) P⊥ = I, so h1 bounds the full position error in hover.
+//!   docs/design-choices.md §3.10) P⊥ = I, so h1 bounds the full position error
+//!   in hover.
 //! * **Robustness margins (Assumption 3.2).** With ‖Ũ_t‖ ≤ δ1 and |Ũ_z| ≤ δ2
 //!   the true ḧ (or ḣ) differs from the modelled one by at most |∂ḧ/∂U|·δ:
 //!   ∂ḧ1/∂U = −2 e⊥ᵀ, ∂ḧ2/∂U_z = ∂ḣ3/∂U_z = 1, ∂ḣ4/∂U_z = ∂ḧ5/∂U_z = −1. So
@@ -100,11 +101,12 @@ pub struct SafetyConfig {
     /// d_m, the corridor half-width around the reference path (60a) \[m\].
     /// Default 10 m.
     pub corridor_half_width_m: f64,
-    /// h_max, the altitude ceiling; z_min = −h_max (60b, DESIGN.md §3.10)
-    /// \[m\]. Default 110 m (10 m above the trajectory's 100 m cruise).
+    /// h_max, the altitude ceiling; z_min = −h_max (60b, docs/design-choices.md
+    /// §3.10) \[m\]. Default 110 m (10 m above the trajectory's 100 m cruise).
     pub ceiling_altitude_m: f64,
     /// h_min, an optional altitude floor; z_max = −h_min, barrier
-    /// h5 = z_max − z (not in the paper; DESIGN.md §3.10) \[m\]. Default off.
+    /// h5 = z_max − z (not in the paper; docs/design-choices.md §3.10) \[m\].
+    /// Default off.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub floor_altitude_m: Option<f64>,
     /// Maximum climb rate; v_d,min = −this (60c) \[m/s\]. Default 3.5 m/s
@@ -137,7 +139,7 @@ pub struct SafetyConfig {
     /// ε_z,0 > 0, the constant part of ε2..ε5 (63b–d) \[m/s²\]. Default 0.05.
     pub vertical_margin_m_s2: f64,
     /// Below this reference speed ‖ṗ_d‖ the corridor uses P⊥ = I (61c,
-    /// DESIGN.md §3.10) \[m/s\]. Default 0.1.
+    /// docs/design-choices.md §3.10) \[m/s\]. Default 0.1.
     pub projection_min_speed_m_s: f64,
     /// Keep the nominal torques: add G_τ L̂ (u − u_nom) = 0 to the QP (ours,
     /// on by default). Model (62) sees only the total thrust, so (65) alone
@@ -1592,9 +1594,10 @@ mod tests {
 
     #[test]
     fn preserving_torques_changes_only_the_thrust() {
-        // The DESIGN.md layout's G; the ceiling case needs less thrust. With the
-        // equalities the answer keeps G_τ L̂ u = G_τ L̂ u_nom, meets the ceiling
-        // condition, and (no bound active) equals the minimum-norm reallocation
+        // The default layout's G (docs/design-choices.md §2); the ceiling case
+        // needs less thrust. With the equalities the answer keeps
+        // G_τ L̂ u = G_τ L̂ u_nom, meets the ceiling condition, and (no bound
+        // active) equals the minimum-norm reallocation
         // u_nom + Ḡᵀ(ḠḠᵀ)⁻¹[ΔT, 0, 0, 0] computed here with nalgebra.
         let plant = crate::plant::Plant::new(
             crate::vehicle::Vehicle::new(crate::vehicle::VehicleParams::default()).unwrap(),

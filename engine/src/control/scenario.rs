@@ -25,7 +25,8 @@ pub struct Scenario {
     pub description: String,
     /// Flight length \[s\].
     pub duration_s: f64,
-    /// The nominal vehicle: what the controller's model believes (DESIGN.md §2 defaults).
+    /// The nominal vehicle: what the controller's model believes (the defaults
+    /// of docs/design-choices.md §2).
     pub vehicle: VehicleParams,
     /// How the flown vehicle differs from the nominal one (§4: up to ±20 %).
     pub uncertainty: Uncertainty,
@@ -101,14 +102,15 @@ pub struct ControllerConfig {
     pub fdd: FddConfig,
     /// The vertical navigation filter before the inner loop (ours, navigation.rs).
     pub navigation: NavigationConfig,
-    /// Inner loop, FDD and safety filter rate \[Hz\] (DESIGN.md §2: 100).
+    /// Inner loop, FDD and safety filter rate \[Hz\] (docs/design-choices.md §2: 100).
     pub inner_rate_hz: f64,
-    /// Outer loop rate \[Hz\] (DESIGN.md §2: 50).
+    /// Outer loop rate \[Hz\] (docs/design-choices.md §2: 50).
     pub outer_rate_hz: f64,
     /// Lowest rotor thrust the allocator commands \[N\].
     pub min_rotor_thrust_n: f64,
-    /// Highest rotor thrust the allocator commands, as a fraction of the motor's
-    /// current-limited steady thrust (DESIGN.md §2: f_max ≈ 589 N).
+    /// Highest rotor thrust the allocator commands, as a fraction of the
+    /// motor's current-limited steady thrust (docs/design-choices.md §2:
+    /// f_max ≈ 589 N).
     pub max_rotor_thrust_fraction: f64,
 }
 

@@ -1,5 +1,5 @@
-//! Reference trajectories (DESIGN.md §5): position, velocity, acceleration and
-//! yaw with its derivatives, in NED.
+//! Reference trajectories (docs/design-choices.md §5): position, velocity,
+//! acceleration and yaw with its derivatives, in NED.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -28,7 +28,7 @@ pub struct RefSample {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum TrajectorySpec {
-    /// DESIGN.md §5: the clockwise N→E→S→W loop at 50→100 m, 220 s, ending in hover.
+    /// docs/design-choices.md §5: the clockwise N→E→S→W loop at 50→100 m, 220 s, ending in hover.
     PaperLoop,
     /// Hold a point.
     Hover {
@@ -88,7 +88,7 @@ fn sigma5(tau: f64) -> (f64, f64, f64) {
     )
 }
 
-/// S(t; t0, T) = σ5((t − t0)/T) and its time derivatives (DESIGN.md §5).
+/// S(t; t0, T) = σ5((t − t0)/T) and its time derivatives (docs/design-choices.md §5).
 fn smooth_step(t: f64, t0: f64, duration: f64) -> (f64, f64, f64) {
     let (s, ds, dds) = sigma5((t - t0) / duration);
     (s, ds / duration, dds / (duration * duration))
@@ -121,7 +121,7 @@ pub const PAPER_LOOP_DURATION_S: f64 = 220.0;
 /// A trajectory ready to sample.
 #[derive(Debug, Clone)]
 pub enum Trajectory {
-    /// DESIGN.md §5 with its horizontal position tabulated (see [`PaperLoop`]).
+    /// docs/design-choices.md §5 with its horizontal position tabulated (see [`PaperLoop`]).
     PaperLoop(PaperLoop),
     /// A fixed point.
     Hover(RefSample),
@@ -372,8 +372,8 @@ mod tests {
     #[test]
     fn loop_length_by_hand_and_rms_near_design_md() {
         // Length by hand: 0 → 12 m/s over 20 s covers 120 m (∫σ5 = 1/2), cruise
-        // 40–195 s covers 12·155 = 1860 m, the stop 120 m: 2100 m. (DESIGN.md §5
-        // says "~2.3 km"; the closed form gives 2.1 km.) RMS |p_d| ≈ 580 m.
+        // 40–195 s covers 12·155 = 1860 m, the stop 120 m: 2100 m, as
+        // docs/design-choices.md §5 states. RMS |p_d| ≈ 580 m.
         let tr = TrajectorySpec::PaperLoop.build();
         let (mut len, mut sq) = (0.0, 0.0);
         let n = 22_000;

@@ -1,4 +1,4 @@
-//! Dryden turbulence, MIL-F-8785C low altitude (eq. A.5, DESIGN.md §4).
+//! Dryden turbulence, MIL-F-8785C low altitude (eq. A.5, docs/design-choices.md §4).
 //!
 //! Intensities and scale lengths ([`scales`]), with h the height above
 //! ground in feet clamped to [10, 1000] ft:
@@ -15,8 +15,9 @@
 //!
 //! Each filter is simulated in a state normalised by its stationary standard
 //! deviation, and stepped with its exact transition and noise covariance
-//! (DESIGN.md §4), so the output variance is σ² and the correlation is the
-//! Dryden one whatever the step Δt. With T = L/V and r = Δt/T:
+//! (docs/design-choices.md §4), so the output variance is σ² and the
+//! correlation is the Dryden one whatever the step Δt. With T = L/V and
+//! r = Δt/T:
 //!
 //! - first order (u): `s ← e^{−r} s + √(1 − e^{−2r}) n`, output `σ_u s`, whose
 //!   autocorrelation is R_u(τ) = σ_u² e^{−τ/T};
@@ -88,7 +89,7 @@ impl Turbulence {
 }
 
 /// Turbulence intensities (m/s) and scale lengths (m) at one height
-/// (MIL-F-8785C low altitude, eq. A.5, DESIGN.md §4).
+/// (MIL-F-8785C low altitude, eq. A.5, docs/design-choices.md §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DrydenScales {
     /// Standard deviation σ_u of the longitudinal component (m/s).
@@ -293,7 +294,7 @@ mod tests {
 
     #[test]
     fn scales_at_100_m_match_the_design_values() {
-        // DESIGN.md §4: at 100 m, σ_u 1.38 m/s, L_u 263 m (W20 = 10 m/s).
+        // docs/design-choices.md §4: at 100 m, σ_u 1.38 m/s, L_u 263 m (W20 = 10 m/s).
         let s = scales(10.0, 100.0);
         assert!((s.sigma_u - 1.38).abs() < 0.01, "{s:?}");
         assert!((s.l_u - 263.0).abs() < 1.0, "{s:?}");

@@ -1,4 +1,4 @@
-//! Discrete 1 − cos gusts on each NED axis (eq. A.4, DESIGN.md §3.14).
+//! Discrete 1 − cos gusts on each NED axis (eq. A.4, docs/design-choices.md §3.14).
 
 use std::f64::consts::PI;
 
@@ -13,7 +13,7 @@ use crate::ConfigError;
 #[serde(deny_unknown_fields, default)]
 pub struct Gust {
     /// Peak velocity V_g,m (m/s), signed along its NED axis: an updraft is
-    /// negative on the down axis (DESIGN.md §3.14).
+    /// negative on the down axis (docs/design-choices.md §3.14).
     pub amplitude_m_s: f64,
     /// Start time t0 (s).
     pub onset_s: f64,
@@ -123,7 +123,7 @@ mod tests {
 
     #[test]
     fn gusts_act_on_their_own_ned_axes() {
-        // The safety scenario's updraft: w = −9 m/s in NED (DESIGN.md §3.14).
+        // The safety scenario's updraft: w = −9 m/s in NED (docs/design-choices.md §3.14).
         let gusts = Gusts {
             north: GUST,
             east: Gust {

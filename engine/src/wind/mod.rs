@@ -1,13 +1,14 @@
 //! Wind: the velocity of the air relative to the ground (paper Appendix A,
-//! DESIGN.md §3.14 and §4).
+//! docs/design-choices.md §3.14 and §4).
 //!
 //! The air velocity in NED (m/s) is the sum of three parts (eq. A.1):
 //!
 //! 1. the mean horizontal wind: a steady wind plus the logarithmic surface
 //!    shear (eqs. A.2, A.3; [`SteadyWind`], [`shear::ShearWind`]);
 //! 2. 1 − cos gusts, one per NED axis (eq. A.4; [`gust::Gusts`]);
-//! 3. Dryden turbulence, MIL-F-8785C low altitude (eq. A.5, DESIGN.md §4;
-//!    [`dryden::Turbulence`], [`dryden::TurbulenceState`]).
+//! 3. Dryden turbulence, MIL-F-8785C low altitude (eq. A.5,
+//!    docs/design-choices.md §4; [`dryden::Turbulence`],
+//!    [`dryden::TurbulenceState`]).
 //!
 //! Parts 1 and 2 are deterministic functions of height and time:
 //! [`WindConfig::mean_wind_ned`]. Part 3 is a random process with a state of
@@ -15,9 +16,9 @@
 //! run of a campaign; each run owns one [`dryden::TurbulenceState`] and passes
 //! its own RNG to it, so a run replays exactly from its seed.
 //!
-//! Directions follow DESIGN.md §3.14: `from_deg` is the direction the wind
-//! comes FROM, in degrees clockwise from north, so a wind from the north
-//! (0°) blows toward the south (negative x in NED).
+//! Directions follow docs/design-choices.md §3.14: `from_deg` is the direction
+//! the wind comes FROM, in degrees clockwise from north, so a wind from the
+//! north (0°) blows toward the south (negative x in NED).
 //!
 //! ```
 //! use gauntlet_engine::wind::{dryden::TurbulenceState, WindConfig};
@@ -71,7 +72,7 @@ pub struct WindConfig {
     pub shear: ShearWind,
     /// 1 − cos gusts on the NED axes (eq. A.4).
     pub gusts: Gusts,
-    /// Dryden turbulence (eq. A.5, DESIGN.md §4).
+    /// Dryden turbulence (eq. A.5, docs/design-choices.md §4).
     pub turbulence: Turbulence,
 }
 

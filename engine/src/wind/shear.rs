@@ -1,5 +1,5 @@
-//! Logarithmic surface wind shear (eq. A.2, DESIGN.md §4), applied as a
-//! horizontal wind with its own direction (eq. A.3).
+//! Logarithmic surface wind shear (eq. A.2, docs/design-choices.md §4), applied
+//! as a horizontal wind with its own direction (eq. A.3).
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

@@ -116,9 +116,9 @@ fn dca_beats_sca_on_attitude_and_effort_as_table4_reports() {
     // Static allocation ignores the faults, so the rotors' lost thrust is left
     // to the network and the DO; with the state-only network input (cancdo.rs,
     // NetworkControlInput) SCA loses the vehicle on some seeds (seed 0: tilt
-    // past 90° at ≈ 130 s, README). DCA must complete on every seed, beat SCA
-    // on RRMSE(Φ) and CE wherever SCA completes, and SCA must complete on
-    // most seeds so the comparison is not vacuous.
+    // past 90° at ≈ 130 s, docs/validation.md). DCA must complete on every
+    // seed, beat SCA on RRMSE(Φ) and CE wherever SCA completes, and SCA must
+    // complete on most seeds so the comparison is not vacuous.
     let mut sca_completed = 0;
     for seed in 0..4 {
         let dca = fly("s3.toml", seed);
@@ -149,9 +149,10 @@ fn dca_beats_sca_on_attitude_and_effort_as_table4_reports() {
 
 #[test]
 fn halving_the_plant_step_moves_the_s3_metrics_by_under_1_percent() {
-    // DESIGN.md §8: the step is a choice justified by metrics moving < 1 % when
-    // it halves. The default is one RK4 step per 10 ms control period; the
-    // turbulence is held for 10 ms either way, so both fly the same gust field.
+    // docs/design-choices.md §8: the step is a choice justified by metrics
+    // moving < 1 % when it halves. The default is one RK4 step per 10 ms
+    // control period; the turbulence is held for 10 ms either way, so both fly
+    // the same gust field.
     let mut coarse = scenario("s3.toml");
     assert_eq!(coarse.plant.dt_s, 0.01);
     let mut fine = coarse.clone();

@@ -7,7 +7,7 @@ use gauntlet_engine::vehicle::{Vehicle, VehicleParams};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// The DESIGN.md vehicle with `options` and an envelope no test reaches.
+/// The default vehicle (docs/design-choices.md §2) with `options` and an envelope no test reaches.
 pub fn plant_with(params: VehicleParams, options: ModelOptions) -> Plant {
     let config = PlantConfig {
         options,

@@ -1,6 +1,6 @@
 //! Acceptance tests of the flight physics (issue #2): each asserts values
 //! derived independently of the engine (by hand from the paper's equations and
-//! DESIGN.md's numbers), with the tolerance stated.
+//! the vehicle data of docs/design-choices.md §2), with the tolerance stated.
 
 mod common;
 mod faults;

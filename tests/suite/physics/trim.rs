@@ -1,4 +1,4 @@
-//! Hover trim against DESIGN.md §2 and eq. 9 by hand.
+//! Hover trim against docs/design-choices.md §2 and eq. 9 by hand.
 
 use gauntlet_engine::loads::ModelOptions;
 use gauntlet_engine::trim::hover_trim;
@@ -19,7 +19,7 @@ fn hover_without_rod_drag_matches_design_md() {
     };
     let plant = plant_with(VehicleParams::default(), options);
     let t = hover_trim(&plant, 100.0).unwrap();
-    // DESIGN.md §2: ω ≈ 202.9 rad/s, f ≈ 245.2 N per rotor, λ_i 0.0781; within 0.5 %.
+    // docs/design-choices.md §2: ω ≈ 202.9 rad/s, f ≈ 245.2 N per rotor, λ_i 0.0781; within 0.5 %.
     for j in 0..18 {
         assert!(
             (t.omega_rad_s[j] / 202.9 - 1.0).abs() < 0.005,
@@ -63,7 +63,7 @@ fn hover_with_rod_drag_carries_the_rods_download() {
         expected
     );
     assert!((t.total_rod_download_n - kappa * expected).abs() < 1e-6);
-    // DESIGN.md §2: about 5.3 N per rotor, raising hover thrust by about 2.2 %.
+    // docs/design-choices.md §2: about 5.3 N per rotor, raising hover thrust by about 2.2 %.
     assert!((kappa - 0.022).abs() < 0.001, "κ = {kappa}");
 }
 

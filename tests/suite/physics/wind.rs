@@ -1,4 +1,4 @@
-//! Acceptance tests of the wind model (paper Appendix A, DESIGN.md §3.14, §4).
+//! Acceptance tests of the wind model (paper Appendix A, docs/design-choices.md §3.14, §4).
 //!
 //! The expected values are derived here, not taken from the engine: the
 //! MIL-F-8785C scales are written out again, the Dryden autocorrelations are
@@ -19,9 +19,9 @@ use rand_chacha::ChaCha8Rng;
 
 const M_PER_FT: f64 = 0.3048;
 
-/// MIL-F-8785C low altitude (DESIGN.md §4), written out independently of the
-/// engine: (σ_u = σ_v, σ_w) in m/s and (L_u = L_v, L_w) in m, for W20 in m/s
-/// and the height above ground in m.
+/// MIL-F-8785C low altitude (docs/design-choices.md §4), written out
+/// independently of the engine: (σ_u = σ_v, σ_w) in m/s and (L_u = L_v, L_w) in
+/// m, for W20 in m/s and the height above ground in m.
 fn mil_f_8785c(w20_m_s: f64, height_m: f64) -> (f64, f64, f64, f64) {
     let h_ft = (height_m / M_PER_FT).clamp(10.0, 1000.0);
     let sigma_w = 0.1 * w20_m_s;
@@ -263,7 +263,7 @@ fn autocorrelation_from_filter(h_squared: impl Fn(f64) -> f64, t: f64, tau: f64)
 #[test]
 fn dryden_autocorrelations_match_the_shaping_filters() {
     // The expected R_u, R_v used above, checked against the filters of
-    // DESIGN.md §4: H_u = σ √(2L/(πV)) / (1 + Ts),
+    // docs/design-choices.md §4: H_u = σ √(2L/(πV)) / (1 + Ts),
     // H_v = σ √(L/(πV)) (1 + √3 Ts) / (1 + Ts)², T = L/V.
     let (sigma, l, airspeed) = (1.7, 67.0, 30.0);
     let t = l / airspeed;
