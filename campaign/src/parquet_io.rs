@@ -10,10 +10,15 @@
 //!    field under its own name (nullable: null when the run panicked and has
 //!    no report), and last `wall_time_ms`.
 //!
-//! [`HEAD_COLUMNS`] and [`TAIL_COLUMNS`] are the one source of truth: they
-//! drive the schema, the writer, the reader and [`schema_doc`].
+//! The columns — names, types, units, meanings — are the engine's run
+//! schema (`gauntlet_engine::campaign::schema`); [`HEAD_COLUMNS`] and
+//! [`TAIL_COLUMNS`] attach to each of its columns the accessors that read
+//! and write it in a `RunRow`, and a test holds the two tables to the same
+//! names, types and nullability in the same order.
 //! `FlightReport::outcome` is not written (it equals the row's `outcome`);
-//! the reader rebuilds it from that column.
+//! the reader rebuilds it from that column. A column the schema marks
+//! `added_later` may be missing from parts written before it existed: such
+//! rows read with the column's empty value.
 
 use std::collections::HashSet;
 use std::fs::File;
@@ -24,17 +29,20 @@ use anyhow::{anyhow, bail, Context};
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{
-    Array, ArrayRef, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array,
-    UInt64Array,
+    Array, ArrayRef, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray,
+    StructArray, UInt32Array, UInt64Array,
 };
-use arrow_schema::{DataType, Field, Schema};
+use arrow_buffer::OffsetBuffer;
+use arrow_schema::{DataType, Field, Fields, Schema};
+use gauntlet_engine::campaign::schema::{self, ColumnType};
 use gauntlet_engine::control::report::{FlightOutcome, FlightReport};
+use gauntlet_engine::faults::FaultEvent;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::{ArrowWriter, ProjectionMask};
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 
-use crate::row::RunRow;
+use crate::row::{RunOutcome, RunRow};
 
 /// How one fixed column is read from and written into a `RunRow`. The Arrow
 /// type and the nullability follow from the variant.
@@ -42,6 +50,10 @@ use crate::row::RunRow;
 pub enum Access {
     /// Utf8, not null.
     Str(fn(&RunRow) -> &str, fn(&mut RunRow, String)),
+    /// The run outcome: Utf8, not null, one of [`RunOutcome::ALL`]'s names.
+    Outcome(fn(&RunRow) -> RunOutcome, fn(&mut RunRow, RunOutcome)),
+    /// The flown fault events: List<Struct<...>> (schema::FAULT_EVENT_FIELDS), not null.
+    FaultEvents(fn(&RunRow) -> &[FaultEvent], fn(&mut RunRow, Vec<FaultEvent>)),
     /// Utf8, nullable.
     OptStr(fn(&RunRow) -> Option<&str>, fn(&mut RunRow, Option<String>)),
     /// UInt64, not null.
@@ -75,7 +87,10 @@ impl Access {
     /// The column's Arrow type.
     fn data_type(&self) -> DataType {
         match self {
-            Self::Str(..) | Self::OptStr(..) | Self::ReportStr(..) => DataType::Utf8,
+            Self::Str(..) | Self::Outcome(..) | Self::OptStr(..) | Self::ReportStr(..) => {
+                DataType::Utf8
+            }
+            Self::FaultEvents(..) => list_of(fault_event_type()),
             Self::U64(..) | Self::ReportU64(..) => DataType::UInt64,
             Self::U32(..) | Self::ReportU32(..) => DataType::UInt32,
             Self::Bool(..) => DataType::Boolean,
@@ -90,6 +105,8 @@ impl Access {
         !matches!(
             self,
             Self::Str(..)
+                | Self::Outcome(..)
+                | Self::FaultEvents(..)
                 | Self::U64(..)
                 | Self::U32(..)
                 | Self::Bool(..)
@@ -97,23 +114,6 @@ impl Access {
                 | Self::ListU32(..)
                 | Self::ListF64(..)
         )
-    }
-
-    /// The Arrow type as documented (with nullability).
-    fn type_name(&self) -> &'static str {
-        match self {
-            Self::Str(..) => "Utf8",
-            Self::OptStr(..) | Self::ReportStr(..) => "Utf8 (nullable)",
-            Self::U64(..) => "UInt64",
-            Self::ReportU64(..) => "UInt64 (nullable)",
-            Self::U32(..) => "UInt32",
-            Self::ReportU32(..) => "UInt32 (nullable)",
-            Self::Bool(..) => "Boolean",
-            Self::F64(..) => "Float64",
-            Self::ReportF64(..) | Self::ReportOptF64(..) => "Float64 (nullable)",
-            Self::ListU32(..) => "List<UInt32>",
-            Self::ListF64(..) => "List<Float64>",
-        }
     }
 
     /// A `FlightReport` column whose nulls mean "no report" (every report
@@ -126,19 +126,33 @@ impl Access {
     }
 }
 
-/// One fixed column: its name, how it maps to a `RunRow`, what it means.
+/// One fixed column of the schema and how it maps to a `RunRow`.
 #[derive(Clone, Copy)]
 pub struct Column {
-    /// Column name (snake_case).
+    /// Column name (the schema's).
     pub name: &'static str,
     /// Accessors; also fix the Arrow type and nullability.
     pub access: Access,
-    /// Meaning and unit.
-    pub doc: &'static str,
 }
 
-/// The Arrow type of a parameter column.
-pub const PARAMETER_TYPE: &str = "Float64";
+/// The Arrow struct of one fault event (schema::FAULT_EVENT_FIELDS).
+fn fault_event_type() -> DataType {
+    DataType::Struct(fault_event_fields())
+}
+
+fn fault_event_fields() -> Fields {
+    schema::FAULT_EVENT_FIELDS
+        .iter()
+        .map(|&(name, ty, nullable, _)| {
+            let ty = match ty {
+                ColumnType::UInt32 => DataType::UInt32,
+                ColumnType::Utf8 => DataType::Utf8,
+                _ => DataType::Float64,
+            };
+            Field::new(name, ty, nullable)
+        })
+        .collect()
+}
 
 fn list_of(item: DataType) -> DataType {
     // The item field as arrow-rs's list builders make it ("item", nullable),
@@ -147,11 +161,10 @@ fn list_of(item: DataType) -> DataType {
 }
 
 macro_rules! report_col {
-    ($variant:ident, $field:ident, $doc:literal) => {
+    ($variant:ident, $field:ident) => {
         Column {
             name: stringify!($field),
             access: Access::$variant(|r| r.$field, |r, v| r.$field = v),
-            doc: $doc,
         }
     };
 }
@@ -161,17 +174,14 @@ pub const HEAD_COLUMNS: &[Column] = &[
     Column {
         name: "campaign_id",
         access: Access::Str(|r| r.campaign_id.as_str(), |r, v| r.campaign_id = v),
-        doc: "the campaign's id (its directory name)",
     },
     Column {
         name: "run_index",
         access: Access::U64(|r| r.run_index, |r, v| r.run_index = v),
-        doc: "run index, 0-based, unique within the campaign",
     },
     Column {
         name: "seed",
         access: Access::U64(|r| r.seed, |r, v| r.seed = v),
-        doc: "the run's flight seed (from the campaign seed and the index)",
     },
 ];
 
@@ -182,99 +192,77 @@ pub const TAIL_COLUMNS: &[Column] = &[
     Column {
         name: "fault_count",
         access: Access::U32(|r| r.fault_count, |r, v| r.fault_count = v),
-        doc: "how many rotors were failed",
     },
     Column {
         name: "failed_rotors",
         access: Access::ListU32(|r| r.failed_rotors.as_slice(), |r, v| r.failed_rotors = v),
-        doc: "which rotors were failed (1-based, ascending)",
     },
     Column {
         name: "fault_severities",
         access: Access::ListF64(|r| r.fault_severities.as_slice(), |r, v| r.fault_severities = v),
-        doc: "effectiveness of each failed rotor after its fault (0 = dead, 1 = healthy)",
     },
     Column {
         name: "fault_onsets_s",
         access: Access::ListF64(|r| r.fault_onsets_s.as_slice(), |r, v| r.fault_onsets_s = v),
-        doc: "onset of each fault [s]",
+    },
+    Column {
+        name: "fault_events",
+        access: Access::FaultEvents(|r| r.fault_events.as_slice(), |r, v| r.fault_events = v),
     },
     Column {
         name: "variant",
         access: Access::Str(|r| r.variant.as_str(), |r, v| r.variant = v),
-        doc: "controller variant",
     },
     Column {
         name: "outcome",
-        access: Access::Str(|r| r.outcome.as_str(), |r, v| r.outcome = v),
-        doc: "completed, diverged, crashed, left_envelope, or panicked",
+        access: Access::Outcome(|r| r.outcome, |r, v| r.outcome = v),
     },
     Column {
         name: "success",
         access: Access::Bool(|r| r.success, |r, v| r.success = v),
-        doc: "met every success criterion",
     },
     Column {
         name: "failure_reason",
         access: Access::OptStr(|r| r.failure_reason.as_deref(), |r, v| r.failure_reason = v),
-        doc: "the first criterion missed, or the panic message; null on success",
     },
-    report_col!(ReportF64, mae_x_m, "MAE of x (eq. 73a) [m]; null if the run panicked (all report columns)"),
-    report_col!(ReportF64, mae_y_m, "MAE of y [m]"),
-    report_col!(ReportF64, mae_z_m, "MAE of z [m]"),
-    report_col!(ReportF64, rmse_pos_m, "RMSE of the position error (eq. 73b) [m]"),
-    report_col!(ReportF64, rrmse_att_pct, "RRMSE of (phi, theta, psi) against the desired attitude (eq. 73c) [%]"),
-    report_col!(ReportF64, rrmse_pos_pct, "RRMSE of the position against p_d (eq. 73c) [%]"),
-    report_col!(ReportF64, nmauee_inner_pct, "NMAUEE of the inner loop's U-hat against the plant's true U (eqs. 73d, 74) [%]"),
-    report_col!(ReportF64, nmauee_outer_pct, "NMAUEE of the ESO's U-hat_h against the true horizontal disturbance [%]"),
-    report_col!(ReportF64, control_effort_n, "control effort of the rotor thrust commands (eq. 75) [N]"),
-    report_col!(ReportF64, fdd_mae, "mean |alpha-hat_j - alpha_j| over the flight and the rotors"),
-    report_col!(ReportOptF64, fdd_detect_s, "worst time from a fault's onset until |alpha-hat_j - alpha_j| < 0.2 [s]; null without faults; an undetected fault counts the rest of the flight"),
-    report_col!(ReportU32, fdd_undetected, "faults never detected within 0.2 before the flight ended"),
-    report_col!(ReportF64, fdd_false_alarm_s, "time a healthy rotor was estimated below 0.8, outside the 2 s after any fault [s]"),
-    report_col!(ReportF64, h1_min, "minimum of h1 (cross-track corridor, eq. 60a) [m^2]"),
-    report_col!(ReportF64, h2_min, "minimum of h2 (altitude ceiling, eq. 60b) [m]"),
-    report_col!(ReportF64, h3_min, "minimum of h3 (climb-rate limit, eq. 60c) [m/s]"),
-    report_col!(ReportF64, h4_min, "minimum of h4 (descent-rate limit, eq. 60d) [m/s]"),
-    report_col!(ReportF64, h1_violation_s, "time with h1 < 0 [s]"),
-    report_col!(ReportF64, h2_violation_s, "time with h2 < 0 [s]"),
-    report_col!(ReportF64, h3_violation_s, "time with h3 < 0 [s]"),
-    report_col!(ReportF64, h4_violation_s, "time with h4 < 0 [s]"),
-    report_col!(ReportF64, max_cross_track_m, "largest cross-track error |P_perp (p - p_d)| [m]"),
-    report_col!(ReportU64, qp_solves, "QPs solved by the safety filter (active steps)"),
-    report_col!(ReportU64, qp_infeasible, "QPs that were infeasible or failed (u_nom applied)"),
+    report_col!(ReportF64, mae_x_m),
+    report_col!(ReportF64, mae_y_m),
+    report_col!(ReportF64, mae_z_m),
+    report_col!(ReportF64, rmse_pos_m),
+    report_col!(ReportF64, rrmse_att_pct),
+    report_col!(ReportF64, rrmse_pos_pct),
+    report_col!(ReportF64, nmauee_inner_pct),
+    report_col!(ReportF64, nmauee_outer_pct),
+    report_col!(ReportF64, control_effort_n),
+    report_col!(ReportF64, fdd_mae),
+    report_col!(ReportOptF64, fdd_detect_s),
+    report_col!(ReportU32, fdd_undetected),
+    report_col!(ReportF64, fdd_false_alarm_s),
+    report_col!(ReportF64, h1_min),
+    report_col!(ReportF64, h2_min),
+    report_col!(ReportF64, h3_min),
+    report_col!(ReportF64, h4_min),
+    report_col!(ReportF64, h1_violation_s),
+    report_col!(ReportF64, h2_violation_s),
+    report_col!(ReportF64, h3_violation_s),
+    report_col!(ReportF64, h4_violation_s),
+    report_col!(ReportF64, max_cross_track_m),
+    report_col!(ReportU64, qp_solves),
+    report_col!(ReportU64, qp_infeasible),
     Column {
         name: "outcome_detail",
         access: Access::ReportStr(|r| r.outcome_detail.as_str(), |r, v| r.outcome_detail = v),
-        doc: "what ended the flight, for anything but completed (e.g. \"tilt 93.1\"); empty when completed",
     },
-    report_col!(ReportF64, sim_time_s, "simulated time flown [s]"),
+    report_col!(ReportF64, sim_time_s),
     Column {
         name: "wall_time_ms",
         access: Access::F64(|r| r.wall_time_ms, |r, v| r.wall_time_ms = v),
-        doc: "wall time of the flight [ms]",
     },
 ];
 
-/// Every column of a part file as `(name, Arrow type, meaning/unit)`, in
-/// file order. The parameter columns appear as one entry named `<parameter>`.
-pub fn schema_doc() -> Vec<(String, &'static str, &'static str)> {
-    let fixed = |c: &Column| (c.name.to_string(), c.access.type_name(), c.doc);
-    HEAD_COLUMNS
-        .iter()
-        .map(fixed)
-        .chain(std::iter::once((
-            "<parameter>".to_string(),
-            PARAMETER_TYPE,
-            "one column per sampled parameter, named by it, in campaign order",
-        )))
-        .chain(TAIL_COLUMNS.iter().map(fixed))
-        .collect()
-}
-
 /// Whether `name` is one of the fixed column names (a parameter may not use it).
 pub fn is_reserved_column(name: &str) -> bool {
-    fixed_columns().any(|c| c.name == name)
+    schema::is_reserved(name)
 }
 
 fn fixed_columns() -> impl Iterator<Item = &'static Column> {
@@ -325,6 +313,10 @@ fn fixed_array(access: &Access, rows: &[RunRow]) -> ArrayRef {
     }
     match *access {
         Access::Str(get, _) => Arc::new(StringArray::from_iter_values(rows.iter().map(get))),
+        Access::Outcome(get, _) => Arc::new(StringArray::from_iter_values(
+            rows.iter().map(|r| get(r).as_str()),
+        )),
+        Access::FaultEvents(get, _) => Arc::new(fault_events_array(rows.iter().map(get))),
         Access::OptStr(get, _) => Arc::new(rows.iter().map(get).collect::<StringArray>()),
         Access::U64(get, _) => Arc::new(UInt64Array::from_iter_values(rows.iter().map(get))),
         Access::U32(get, _) => Arc::new(UInt32Array::from_iter_values(rows.iter().map(get))),
@@ -364,6 +356,88 @@ fn fixed_array(access: &Access, rows: &[RunRow]) -> ArrayRef {
                 .collect::<StringArray>(),
         ),
     }
+}
+
+/// The fault-event fields of one event, in schema order: (rotor, kind,
+/// start, end, from, to, throttle), null where the kind has no such field.
+pub(crate) type EventFields = (u32, &'static str, f64, Option<f64>, Option<f64>, Option<f64>, Option<f64>);
+
+pub(crate) fn event_fields(e: &FaultEvent) -> EventFields {
+    match *e {
+        FaultEvent::Step { rotor, start_s, alpha } => {
+            (rotor as u32, "step", start_s, None, None, Some(alpha), None)
+        }
+        FaultEvent::Ramp { rotor, start_s, end_s, from, to } => {
+            (rotor as u32, "ramp", start_s, Some(end_s), Some(from), Some(to), None)
+        }
+        FaultEvent::Stuck { rotor, start_s, throttle } => {
+            (rotor as u32, "stuck", start_s, None, None, None, Some(throttle))
+        }
+    }
+}
+
+/// One list of fault-event structs per row.
+fn fault_events_array<'a>(per_row: impl Iterator<Item = &'a [FaultEvent]>) -> ListArray {
+    let mut offsets = vec![0i32];
+    let mut fields: Vec<EventFields> = Vec::new();
+    for events in per_row {
+        fields.extend(events.iter().map(event_fields));
+        offsets.push(fields.len() as i32);
+    }
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(UInt32Array::from_iter_values(fields.iter().map(|f| f.0))),
+        Arc::new(StringArray::from_iter_values(fields.iter().map(|f| f.1))),
+        Arc::new(Float64Array::from_iter_values(fields.iter().map(|f| f.2))),
+        Arc::new(fields.iter().map(|f| f.3).collect::<Float64Array>()),
+        Arc::new(fields.iter().map(|f| f.4).collect::<Float64Array>()),
+        Arc::new(fields.iter().map(|f| f.5).collect::<Float64Array>()),
+        Arc::new(fields.iter().map(|f| f.6).collect::<Float64Array>()),
+    ];
+    let items = StructArray::new(fault_event_fields(), columns, None);
+    ListArray::new(
+        Arc::new(Field::new("item", fault_event_type(), true)),
+        OffsetBuffer::new(offsets.into()),
+        Arc::new(items),
+        None,
+    )
+}
+
+/// The events of one row's list, checked field by field against its kind.
+fn decode_events(items: &StructArray, row: usize) -> anyhow::Result<Vec<FaultEvent>> {
+    let f64s = |k: usize| items.column(k).as_primitive::<Float64Type>();
+    let (rotor, kind) = (
+        items.column(0).as_primitive::<UInt32Type>(),
+        items.column(1).as_string::<i32>(),
+    );
+    let (start, end, from, to, throttle) = (f64s(2), f64s(3), f64s(4), f64s(5), f64s(6));
+    let need = |a: &arrow_array::Float64Array, i: usize, what: &str| -> anyhow::Result<f64> {
+        if a.is_valid(i) {
+            Ok(a.value(i))
+        } else {
+            bail!("row {row}: fault event {i} has no `{what}`")
+        }
+    };
+    (0..items.len())
+        .map(|i| {
+            let (rotor, start_s) = (rotor.value(i) as usize, start.value(i));
+            Ok(match kind.value(i) {
+                "step" => FaultEvent::Step { rotor, start_s, alpha: need(to, i, "to")? },
+                "ramp" => FaultEvent::Ramp {
+                    rotor,
+                    start_s,
+                    end_s: need(end, i, "end_s")?,
+                    from: need(from, i, "from")?,
+                    to: need(to, i, "to")?,
+                },
+                "stuck" => FaultEvent::Stuck {
+                    rotor,
+                    start_s,
+                    throttle: need(throttle, i, "throttle")?,
+                },
+                other => bail!("row {row}: fault event kind `{other}` is not step, ramp or stuck"),
+            })
+        })
+        .collect()
 }
 
 /// Writes `rows` (all of one campaign, same parameter names in the same
@@ -430,9 +504,12 @@ struct Layout {
 fn layout(schema: &Schema, path: &Path) -> anyhow::Result<Layout> {
     let mut fixed = Vec::new();
     for c in fixed_columns() {
-        let (idx, field) = schema
-            .column_with_name(c.name)
-            .ok_or_else(|| anyhow!("{}: no column {:?}", path.display(), c.name))?;
+        let found = schema.column_with_name(c.name);
+        if found.is_none() && schema::column(c.name).is_some_and(|s| s.added_later) {
+            continue; // a part written before the column existed
+        }
+        let (idx, field) =
+            found.ok_or_else(|| anyhow!("{}: no column {:?}", path.display(), c.name))?;
         let expected = c.access.data_type();
         if !type_matches(field.data_type(), &expected) {
             bail!(
@@ -473,8 +550,9 @@ fn blank_row(parameters: &[(usize, String)]) -> RunRow {
         failed_rotors: Vec::new(),
         fault_severities: Vec::new(),
         fault_onsets_s: Vec::new(),
+        fault_events: Vec::new(),
         variant: String::new(),
-        outcome: String::new(),
+        outcome: RunOutcome::Completed,
         success: false,
         failure_reason: None,
         report: None,
@@ -547,6 +625,29 @@ fn decode_batch(
                 for (i, row) in rows.iter_mut().enumerate() {
                     not_null(i)?;
                     set(row, a.value(i).to_string());
+                }
+            }
+            Access::Outcome(_, set) => {
+                let a = array.as_string::<i32>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    let o = RunOutcome::parse(a.value(i)).ok_or_else(|| {
+                        anyhow!(
+                            "row {}: outcome {:?} is none of {:?}",
+                            first + i,
+                            a.value(i),
+                            RunOutcome::ALL.map(RunOutcome::as_str)
+                        )
+                    })?;
+                    set(row, o);
+                }
+            }
+            Access::FaultEvents(_, set) => {
+                let a = array.as_list::<i32>();
+                for (i, row) in rows.iter_mut().enumerate() {
+                    not_null(i)?;
+                    let items = a.value(i);
+                    set(row, decode_events(items.as_struct(), first + i)?);
                 }
             }
             Access::OptStr(_, set) => {
@@ -670,14 +771,11 @@ fn decode_batch(
         .count();
     for (i, (mut row, mut report)) in rows.into_iter().zip(reports).enumerate() {
         if present[i] == required {
-            report.outcome = serde_json::from_value::<FlightOutcome>(serde_json::Value::String(
-                row.outcome.clone(),
-            ))
-            .with_context(|| {
-                format!(
+            report.outcome = row.outcome.flight().ok_or_else(|| {
+                anyhow!(
                     "row {}: outcome {:?} is not a flight outcome, yet the row has a report",
                     first + i,
-                    row.outcome
+                    row.outcome.as_str()
                 )
             })?;
             row.report = Some(report);
@@ -807,8 +905,13 @@ mod tests {
             failed_rotors: vec![1, 4],
             fault_severities: vec![0.0, 0.35],
             fault_onsets_s: vec![5.0, 7.25],
+            fault_events: vec![
+                FaultEvent::Step { rotor: 1, start_s: 5.0, alpha: 0.0 },
+                FaultEvent::Ramp { rotor: 4, start_s: 7.25, end_s: 9.5, from: 1.0, to: 0.35 },
+                FaultEvent::Stuck { rotor: 4, start_s: 12.0, throttle: 0.625 },
+            ],
             variant: "full".into(),
-            outcome: "completed".into(),
+            outcome: RunOutcome::Completed,
             success: true,
             failure_reason: None,
             report: Some(report(1.0, FlightOutcome::Completed)),
@@ -834,8 +937,9 @@ mod tests {
             failed_rotors: vec![],
             fault_severities: vec![],
             fault_onsets_s: vec![],
+            fault_events: vec![],
             variant: "no_fdd".into(),
-            outcome: "left_envelope".into(),
+            outcome: RunOutcome::LeftEnvelope,
             success: false,
             failure_reason: Some("left the envelope: tilt 93.1".into()),
             report: Some(odd),
@@ -850,8 +954,9 @@ mod tests {
             failed_rotors: vec![6],
             fault_severities: vec![f64::NAN],
             fault_onsets_s: vec![f64::NEG_INFINITY],
+            fault_events: vec![FaultEvent::Step { rotor: 6, start_s: f64::NEG_INFINITY, alpha: 0.5 }],
             variant: "full".into(),
-            outcome: "panicked".into(),
+            outcome: RunOutcome::Panicked,
             success: false,
             failure_reason: Some("panicked at 'index out of bounds'".into()),
             report: None,
@@ -1049,12 +1154,77 @@ mod tests {
             .collect();
         cols.sort();
         assert_eq!(fields, cols);
-        // Names are unique, and schema_doc lists them all in order.
-        let doc = schema_doc();
-        let names: HashSet<_> = doc.iter().map(|d| d.0.clone()).collect();
-        assert_eq!(names.len(), doc.len());
-        assert_eq!(doc.len(), HEAD_COLUMNS.len() + 1 + TAIL_COLUMNS.len());
-        assert_eq!(doc.last().unwrap().0, "wall_time_ms");
+    }
+
+    /// The accessor tables are the schema's columns: same names, Arrow types
+    /// and nullability, in the same order.
+    #[test]
+    fn accessor_tables_are_the_run_schema() {
+        fn arrow(ty: ColumnType) -> DataType {
+            match ty {
+                ColumnType::Utf8 => DataType::Utf8,
+                ColumnType::UInt64 => DataType::UInt64,
+                ColumnType::UInt32 => DataType::UInt32,
+                ColumnType::Boolean => DataType::Boolean,
+                ColumnType::Float64 => DataType::Float64,
+                ColumnType::ListUInt32 => list_of(DataType::UInt32),
+                ColumnType::ListFloat64 => list_of(DataType::Float64),
+                ColumnType::ListFaultEvent => list_of(fault_event_type()),
+            }
+        }
+        let ours = |t: &[Column]| -> Vec<(&str, DataType, bool)> {
+            t.iter()
+                .map(|c| (c.name, c.access.data_type(), c.access.nullable()))
+                .collect()
+        };
+        let schema = |t: &[schema::Column]| -> Vec<(&str, DataType, bool)> {
+            t.iter().map(|c| (c.name, arrow(c.ty), c.nullable)).collect()
+        };
+        assert_eq!(ours(HEAD_COLUMNS), schema(&schema::HEAD));
+        assert_eq!(ours(TAIL_COLUMNS), schema(&schema::TAIL));
+        let names: HashSet<_> = fixed_columns().map(|c| c.name).collect();
+        assert_eq!(names.len(), HEAD_COLUMNS.len() + TAIL_COLUMNS.len());
+    }
+
+    /// A part written before `fault_events` existed still reads, the column
+    /// empty.
+    #[test]
+    fn parts_without_the_added_columns_still_read() {
+        let dir = temp_dir("old-part");
+        let path = dir.join("part.parquet");
+        let rows = sample_rows();
+        write_part(&path, &rows).unwrap();
+        // Rewrite the file without `fault_events`, as an older build wrote it.
+        let batches: Vec<RecordBatch> = ParquetRecordBatchReaderBuilder::try_new(File::open(&path).unwrap())
+            .unwrap()
+            .build()
+            .unwrap()
+            .map(|b| b.unwrap())
+            .collect();
+        let old = dir.join("old.parquet");
+        let idx = batches[0].schema().index_of("fault_events").unwrap();
+        let mut writer = None;
+        for b in &batches {
+            let mut b = b.clone();
+            b.remove_column(idx);
+            let w = writer.get_or_insert_with(|| {
+                ArrowWriter::try_new(File::create(&old).unwrap(), b.schema(), None).unwrap()
+            });
+            w.write(&b).unwrap();
+        }
+        writer.unwrap().close().unwrap();
+        let back = read_part(&old).unwrap();
+        let mut want = rows;
+        for r in &mut want {
+            r.fault_events.clear();
+        }
+        assert_eq!(back.len(), want.len());
+        for (a, b) in back.iter().zip(&want) {
+            assert_eq!(a.fault_events, b.fault_events);
+            assert_eq!(a.failed_rotors, b.failed_rotors);
+            assert_eq!(a.run_index, b.run_index);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -1120,24 +1290,27 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
-    /// Runs `script` with python3 (argv[1] = the part file). None when python3
-    /// or the module is missing.
+    /// Runs `script` with the Python that has pyarrow and polars
+    /// (`GAUNTLET_PYTHON`, set by `scripts/test`, else `python3`; argv[1] =
+    /// the part file). A Python without the module fails the test with a
+    /// message saying how to get one: the check is never skipped.
     fn python(script: &str, path: &Path, module: &str) -> Option<String> {
-        let probe = std::process::Command::new("python3")
+        let python = std::env::var("GAUNTLET_PYTHON").unwrap_or_else(|_| "python3".into());
+        let probe = std::process::Command::new(&python)
             .args(["-c", &format!("import {module}")])
             .output();
         match probe {
             Ok(o) if o.status.success() => {}
-            _ => {
-                println!("note: python3 with {module} not available; skipping that check");
-                return None;
-            }
+            _ => panic!(
+                "{python} cannot import {module}: run the tests with scripts/test (it makes \
+                 a venv with pyarrow and polars), or set GAUNTLET_PYTHON to a Python that has them"
+            ),
         }
-        let out = std::process::Command::new("python3")
+        let out = std::process::Command::new(&python)
             .args(["-c", script])
             .arg(path)
             .output()
-            .expect("running python3");
+            .expect("running python");
         assert!(
             out.status.success(),
             "python ({module}) failed:\n{}\n{}",
@@ -1207,7 +1380,7 @@ assert d["outcome_detail"][1] == "tilt 93.1 — ünïcode"
                     "pyarrow column {name}"
                 );
             }
-            assert_eq!(types.len(), schema_doc().len() - 1 + 2);
+            assert_eq!(types.len(), schema::HEAD.len() + schema::TAIL.len() + 2);
         }
 
         let pl = r#"

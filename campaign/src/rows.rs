@@ -10,6 +10,7 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
+use gauntlet_engine::faults::FaultEvent;
 use serde_json::{json, Map, Value};
 
 use crate::parquet_io::{write_part, Access, Column, HEAD_COLUMNS, TAIL_COLUMNS};
@@ -22,6 +23,8 @@ fn cell(row: &RunRow, Column { access, .. }: &Column) -> Value {
     let rep = row.report.as_ref();
     match *access {
         Access::Str(get, _) => json!(get(row)),
+        Access::Outcome(get, _) => json!(get(row).as_str()),
+        Access::FaultEvents(get, _) => Value::Array(get(row).iter().map(event_json).collect()),
         Access::OptStr(get, _) => json!(get(row)),
         Access::U64(get, _) => json!(get(row)),
         Access::U32(get, _) => json!(get(row)),
@@ -35,6 +38,16 @@ fn cell(row: &RunRow, Column { access, .. }: &Column) -> Value {
         Access::ReportU64(get, _) => json!(rep.map(get)),
         Access::ReportStr(get, _) => json!(rep.map(get)),
     }
+}
+
+/// A fault event as the `fault_events` column's struct (same field names,
+/// null where the kind has no such field).
+fn event_json(e: &FaultEvent) -> Value {
+    let (rotor, kind, start_s, end_s, from, to, throttle) = crate::parquet_io::event_fields(e);
+    json!({
+        "rotor": rotor, "kind": kind, "start_s": start_s, "end_s": end_s,
+        "from": from, "to": to, "throttle": throttle,
+    })
 }
 
 /// The whole row as one JSON object, keys in Parquet column order.

@@ -15,8 +15,8 @@ use rayon::prelude::*;
 use crate::flight::Record;
 use crate::parquet_io::{read_part, write_part};
 use crate::pool::sim_pool;
-use crate::row::RunRow;
-use crate::store::{now_unix_s, CampaignDir, CampaignMeta};
+use crate::row::{RunOutcome, RunRow};
+use crate::store::{now_unix_s, CampaignDir, CampaignMeta, CampaignStatus};
 
 /// How one run is flown: the real closed loop, or (in tests) a stand-in.
 pub type FlyFn = dyn Fn(&RunPlan) -> Result<FlightReport, String> + Sync;
@@ -49,9 +49,9 @@ pub fn run_one(campaign: &Campaign, id: &str, index: u64, fly: &FlyFn) -> RunRow
         Ok(Ok(report)) => {
             let verdict = campaign.spec.success.judge(&report);
             let (ok, why) = (verdict.is_success(), verdict.reason());
-            (report.outcome.as_str().to_string(), Some(report), ok, why)
+            (report.outcome.into(), Some(report), ok, why)
         }
-        Ok(Err(message)) => ("setup_failed".to_string(), None, false, Some(message)),
+        Ok(Err(message)) => (RunOutcome::SetupFailed, None, false, Some(message)),
         Err(panic) => {
             let message = panic
                 .downcast_ref::<&str>()
@@ -59,7 +59,7 @@ pub fn run_one(campaign: &Campaign, id: &str, index: u64, fly: &FlyFn) -> RunRow
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "panic without a message".into());
             (
-                "panicked".to_string(),
+                RunOutcome::Panicked,
                 None,
                 false,
                 Some(format!("panicked: {message}")),
@@ -79,6 +79,7 @@ pub fn run_one(campaign: &Campaign, id: &str, index: u64, fly: &FlyFn) -> RunRow
         failed_rotors: plan.faults.failed_rotors().iter().map(|&r| r as u32).collect(),
         fault_severities: plan.faults.final_alphas(),
         fault_onsets_s: plan.faults.first_onsets_s(),
+        fault_events: plan.faults.events.clone(),
         variant: plan.variant.clone(),
         outcome,
         success,
@@ -167,7 +168,7 @@ pub fn run_missing_on(
     }
     let done = AtomicU64::new(meta.counts.done);
     let failed = AtomicU64::new(meta.counts.failed);
-    meta.status = "running".into();
+    meta.status = CampaignStatus::Running;
     dir.write_meta(&meta)?;
     let (tx, rx) = mpsc::channel::<RunRow>();
     let written = std::thread::scope(|s| {
@@ -208,9 +209,9 @@ pub fn run_missing_on(
     meta = written?;
     let complete = dir.recorded()?.len() as u64 == campaign.spec.runs;
     meta.status = if complete {
-        "completed".into()
+        CampaignStatus::Completed
     } else {
-        "cancelled".into()
+        CampaignStatus::Cancelled
     };
     if complete {
         meta.finished_at_unix_s = Some(now_unix_s());
@@ -285,7 +286,7 @@ mod tests {
             id: "p".into(),
             spec,
             scenario_source: "inline".into(),
-            status: "running".into(),
+            status: CampaignStatus::Running,
             engine_version: "test".into(),
             git_revision: None,
             started_at_unix_s: 0,
@@ -313,7 +314,7 @@ mod tests {
             &fly,
         )
         .unwrap();
-        assert_eq!(meta.status, "completed");
+        assert_eq!(meta.status, CampaignStatus::Completed);
         let rows = crate::parquet_io::read_part(&dir.parts().unwrap()[0]).unwrap();
         assert_eq!(rows.len(), 6);
         let bad = &rows[4];
@@ -347,7 +348,7 @@ mod tests {
             id: name.into(),
             spec,
             scenario_source: "inline".into(),
-            status: "running".into(),
+            status: CampaignStatus::Running,
             engine_version: "test".into(),
             git_revision: None,
             started_at_unix_s: 0,
@@ -395,7 +396,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(part_sizes(&dir), [3, 3, 3, 1]);
-        assert_eq!((meta.status.as_str(), meta.counts.done), ("completed", 10));
+        assert_eq!((meta.status, meta.counts.done), (CampaignStatus::Completed, 10));
         assert_eq!(dir.recorded().unwrap(), (0..10).collect());
         std::fs::remove_dir_all(&root).ok();
     }

@@ -12,6 +12,63 @@ use serde::{Deserialize, Serialize};
 
 use crate::parquet_io::read_run_indices;
 
+/// A campaign's lifecycle, as `campaign.json` and the service's registry
+/// both record it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CampaignStatus {
+    /// Submitted to the service, waiting for a slot.
+    Queued,
+    /// Flying, or stopped (crash, kill -9, Ctrl-C) before it finished:
+    /// `resume` flies the rest.
+    Running,
+    /// Every run recorded; the directory is never modified again.
+    Completed,
+    /// Stopped on request; the recorded runs stay readable.
+    Cancelled,
+    /// Could not go on (its directory or spec became unreadable); the
+    /// service's registry says why.
+    Failed,
+}
+
+impl CampaignStatus {
+    /// Every status, in lifecycle order.
+    pub const ALL: [Self; 5] = [
+        Self::Queued,
+        Self::Running,
+        Self::Completed,
+        Self::Cancelled,
+        Self::Failed,
+    ];
+
+    /// The name stored in `campaign.json` and the registry.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Queued => "queued",
+            Self::Running => "running",
+            Self::Completed => "completed",
+            Self::Cancelled => "cancelled",
+            Self::Failed => "failed",
+        }
+    }
+
+    /// The status named `s`, if any.
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|st| st.as_str() == s)
+    }
+
+    /// Completed, cancelled or failed: nothing more will run.
+    pub fn is_final(self) -> bool {
+        matches!(self, Self::Completed | Self::Cancelled | Self::Failed)
+    }
+}
+
+impl std::fmt::Display for CampaignStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Contents of `campaign.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CampaignMeta {
@@ -21,8 +78,8 @@ pub struct CampaignMeta {
     pub spec: CampaignSpec,
     /// Where the base scenario came from (`paper/s3`, or `inline`).
     pub scenario_source: String,
-    /// `running`, `cancelled` or `completed`.
-    pub status: String,
+    /// Where the campaign is in its lifecycle.
+    pub status: CampaignStatus,
     /// gauntlet's version.
     pub engine_version: String,
     /// The git revision gauntlet was built from, when known.
@@ -38,12 +95,17 @@ pub struct CampaignMeta {
 impl CampaignMeta {
     /// The metadata of a campaign not yet flown: this build's version and git
     /// revision, started now, no run recorded.
-    pub fn fresh(id: String, campaign: &Campaign, scenario_source: String, status: &str) -> Self {
+    pub fn fresh(
+        id: String,
+        campaign: &Campaign,
+        scenario_source: String,
+        status: CampaignStatus,
+    ) -> Self {
         Self {
             id,
             spec: campaign.spec.clone(),
             scenario_source,
-            status: status.into(),
+            status,
             engine_version: env!("CARGO_PKG_VERSION").into(),
             git_revision: option_env!("GAUNTLET_GIT_REVISION").map(str::to_string),
             started_at_unix_s: now_unix_s(),

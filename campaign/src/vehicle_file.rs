@@ -6,7 +6,7 @@ use anyhow::Context;
 use gauntlet_engine::plant::{Plant, PlantConfig};
 use gauntlet_engine::vehicle::{Vehicle, VehicleParams};
 
-/// The vehicle in `path` (TOML, any subset of fields), or the DESIGN.md defaults.
+/// The vehicle in `path` (TOML, any subset of fields), or the default vehicle (docs/design-choices.md §2).
 pub fn load_vehicle(path: Option<&Path>) -> anyhow::Result<Vehicle> {
     let params = match path {
         None => VehicleParams::default(),

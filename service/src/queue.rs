@@ -138,7 +138,7 @@ impl Scheduler {
             Ok(x) => x,
             Err(err) => return fail(format!("opening {}: {err:#}", e.dir.display())),
         };
-        if meta.status == "completed" {
+        if meta.status == Status::Completed {
             // It completed, then the server stopped before recording it:
             // record it, and leave its directory as it is.
             if let Err(err) = self.registry.finish(&e.id, Status::Completed, None) {
@@ -184,7 +184,7 @@ impl Scheduler {
         let mut running = self.lock();
         running.remove(id);
         let record = match result {
-            Ok(meta) if meta.status == "completed" => Some((Status::Completed, None)),
+            Ok(meta) if meta.status == Status::Completed => Some((Status::Completed, None)),
             // Stopped by a shutdown rather than a cancel: it stays `running`
             // in the registry and resumes at the next start.
             Ok(_) if self.shutting_down.load(Ordering::SeqCst) => None,

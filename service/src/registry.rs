@@ -12,53 +12,18 @@ use anyhow::Context;
 use rusqlite::{params, Connection, OptionalExtension};
 use serde::Serialize;
 
-/// A campaign's lifecycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Status {
-    Queued,
-    Running,
-    Completed,
-    Cancelled,
-    Failed,
-}
+/// A campaign's lifecycle: the campaign library's, shared with `campaign.json`.
+pub use gauntlet_campaign::store::CampaignStatus as Status;
 
-impl Status {
-    pub const ALL: [Status; 5] = [
-        Status::Queued,
-        Status::Running,
-        Status::Completed,
-        Status::Cancelled,
-        Status::Failed,
-    ];
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Status::Queued => "queued",
-            Status::Running => "running",
-            Status::Completed => "completed",
-            Status::Cancelled => "cancelled",
-            Status::Failed => "failed",
-        }
-    }
-
-    fn parse(s: &str) -> rusqlite::Result<Self> {
-        Status::ALL
-            .into_iter()
-            .find(|st| st.as_str() == s)
-            .ok_or_else(|| {
-                rusqlite::Error::FromSqlConversionFailure(
-                    0,
-                    rusqlite::types::Type::Text,
-                    format!("unknown campaign status `{s}`").into(),
-                )
-            })
-    }
-
-    /// Completed, cancelled or failed: nothing more will run.
-    pub fn is_final(self) -> bool {
-        matches!(self, Status::Completed | Status::Cancelled | Status::Failed)
-    }
+/// The status stored in a registry row.
+fn parse_status(s: &str) -> rusqlite::Result<Status> {
+    Status::parse(s).ok_or_else(|| {
+        rusqlite::Error::FromSqlConversionFailure(
+            0,
+            rusqlite::types::Type::Text,
+            format!("unknown campaign status `{s}`").into(),
+        )
+    })
 }
 
 /// One registry row.
@@ -96,7 +61,7 @@ fn entry(r: &rusqlite::Row<'_>) -> rusqlite::Result<Entry> {
         seq: r.get(0)?,
         id: r.get(1)?,
         name: r.get(2)?,
-        status: Status::parse(&r.get::<_, String>(3)?)?,
+        status: parse_status(&r.get::<_, String>(3)?)?,
         runs: r.get::<_, i64>(4)? as u64,
         submitted_at: r.get(5)?,
         started_at: r.get(6)?,
@@ -184,7 +149,7 @@ impl Registry {
             conn.prepare_cached("SELECT status, COUNT(*) FROM campaigns GROUP BY status")?;
         let rows = st.query_map([], |r| {
             Ok((
-                Status::parse(&r.get::<_, String>(0)?)?,
+                parse_status(&r.get::<_, String>(0)?)?,
                 r.get::<_, i64>(1)? as u64,
             ))
         })?;

@@ -406,7 +406,7 @@ fn create(app: &AppState, spec: CampaignSpec, text: &SpecText) -> Result<Entry, 
         if dir.exists() {
             continue;
         }
-        let meta = CampaignMeta::fresh(id.clone(), &campaign, source.clone(), "queued");
+        let meta = CampaignMeta::fresh(id.clone(), &campaign, source.clone(), Status::Queued);
         // The directory first: a registry row always has its directory.
         CampaignDir::create(&dir, &meta)?;
         if app.registry.insert(&id, &name, campaign.spec.runs, &dir)? {

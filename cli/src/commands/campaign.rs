@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use gauntlet_campaign::flight::{fly_run, Record};
 use gauntlet_campaign::runner::{fly_plan, run_missing, Progress};
 use gauntlet_campaign::spec_file::{open_campaign, Resolved, SpecText};
-use gauntlet_campaign::store::{now_unix_s, CampaignDir, CampaignMeta};
+use gauntlet_campaign::store::{now_unix_s, CampaignDir, CampaignMeta, CampaignStatus};
 use gauntlet_campaign::timeseries_file::write_timeseries;
 use gauntlet_engine::campaign::spec::Campaign;
 use gauntlet_reports::{campaign_stats, GroupStats, StatsQuery, DEFAULT_METRICS};
@@ -97,10 +97,7 @@ pub fn run(cmd: CampaignCommand) -> anyhow::Result<()> {
         CampaignCommand::Replay(a) => replay(a),
         CampaignCommand::Summary(a) => summary(a),
         CampaignCommand::Schema => {
-            println!("| column | Arrow type | meaning |\n|---|---|---|");
-            for (name, ty, doc) in gauntlet_campaign::parquet_io::schema_doc() {
-                println!("| `{name}` | {ty} | {doc} |");
-            }
+            print!("{}", gauntlet_engine::campaign::schema::markdown_table());
             Ok(())
         }
     }
@@ -203,7 +200,7 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
         .and_then(|s| s.to_str())
         .unwrap_or("campaign")
         .to_string();
-    let meta = CampaignMeta::fresh(id, &campaign, source, "running");
+    let meta = CampaignMeta::fresh(id, &campaign, source, CampaignStatus::Running);
     let dir = CampaignDir::create(&out, &meta)?;
     let meta = fly_missing(&dir, meta, &campaign, n)?;
     finish(&dir, &meta, a.json)?;
@@ -221,7 +218,7 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
 fn resume(a: ResumeArgs) -> anyhow::Result<()> {
     let n = threads(a.threads)?;
     let (dir, meta, campaign) = open_campaign(&a.dir)?;
-    if meta.status == "completed" {
+    if meta.status == CampaignStatus::Completed {
         // A finished campaign directory is never modified.
         return finish(&dir, &meta, a.json);
     }

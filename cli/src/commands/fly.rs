@@ -68,7 +68,7 @@ struct Experiment {
     paper: Value,
 }
 
-/// DESIGN.md §6: what the paper reports.
+/// What the paper reports (docs/validation.md, "What the paper reports").
 fn experiments() -> Vec<Experiment> {
     let t2 = |x: f64, y: f64, z: f64, att: f64, pos: f64| json!({"mae_x_m": x, "mae_y_m": y, "mae_z_m": z, "rrmse_att_pct": att, "rrmse_pos_pct": pos});
     let mut s3 = t2(1.28, 1.46, 0.15, 2.37, 0.34);

@@ -20,13 +20,13 @@ pub enum PlantCommand {
 
 #[derive(Debug, Args)]
 pub struct TrimArgs {
-    /// Vehicle parameter file (TOML); DESIGN.md defaults without it.
+    /// Vehicle parameter file (TOML); the default vehicle (docs/design-choices.md §2) without it.
     #[arg(long)]
     vehicle: Option<PathBuf>,
     /// CoG altitude of the trim [m].
     #[arg(long, default_value_t = 100.0)]
     altitude: f64,
-    /// Leave out the rods' download (eq. 9), as DESIGN.md §2's check values do.
+    /// Leave out the rods' download (eq. 9), as the check values of docs/design-choices.md §2 do.
     #[arg(long)]
     no_rod_drag: bool,
     /// One JSON object instead of a table.

@@ -15,7 +15,7 @@ fn plant_trim_json_has_the_documented_keys_and_balances_weight() {
     ] {
         assert_eq!(v[key].as_array().map(Vec::len), Some(18), "{key}");
     }
-    // Without rods, Σf = m g = 450 · 9.80665 N, and each rotor ω ≈ 202.9 rad/s (DESIGN.md §2).
+    // Without rods, Σf = m g = 450 · 9.80665 N, and each rotor ω ≈ 202.9 rad/s (docs/design-choices.md §2).
     assert!((v["total_thrust_n"].as_f64().unwrap() - 4412.9925).abs() < 1e-3);
     let w = v["omega_rad_s"][0].as_f64().unwrap();
     assert!((w / 202.9 - 1.0).abs() < 0.005, "{w}");

@@ -5,32 +5,10 @@ use polars::prelude::{DataType, Schema};
 
 use super::CampaignStatsError;
 
-/// The metrics summarised when a query names none: the headline tracking,
-/// effort, estimation and fault-detection figures, and the wall time.
-pub const DEFAULT_METRICS: [&str; 8] = [
-    "rrmse_pos_pct",
-    "rrmse_att_pct",
-    "mae_z_m",
-    "max_cross_track_m",
-    "control_effort_n",
-    "nmauee_inner_pct",
-    "fdd_detect_s",
-    "wall_time_ms",
-];
-
-/// The safety barriers and the column whose positive value marks a run as
-/// having violated it.
-pub const BARRIERS: [(&str, &str); 4] = [
-    ("h1", "h1_violation_s"),
-    ("h2", "h2_violation_s"),
-    ("h3", "h3_violation_s"),
-    ("h4", "h4_violation_s"),
-];
-
-/// The success column (Boolean).
-pub(crate) const SUCCESS: &str = "success";
-/// The outcome column (Utf8).
-pub(crate) const OUTCOME: &str = "outcome";
+// The column lists come from the run schema, the one definition of the
+// campaign Parquet's columns.
+pub use gauntlet_engine::campaign::schema::{BARRIERS, DEFAULT_METRICS};
+pub(crate) use gauntlet_engine::campaign::schema::{OUTCOME, SUCCESS};
 
 /// A validated query: the group column and the metrics, all present in the
 /// schema with usable types.

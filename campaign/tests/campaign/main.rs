@@ -1,0 +1,5 @@
+//! The campaign library end to end: specs flown into part files and read
+//! back. Each test flies real flights of the paper's scenarios.
+
+mod fault_columns;
+mod readme;
