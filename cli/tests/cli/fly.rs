@@ -16,34 +16,17 @@ fn fly_json_has_every_flight_report_key_and_writes_the_timeseries() {
         ts.to_str().unwrap(),
     ]);
     let v = stdout_json(&out);
-    for key in [
-        "mae_x_m",
-        "mae_y_m",
-        "mae_z_m",
-        "rmse_pos_m",
-        "rrmse_att_pct",
-        "rrmse_pos_pct",
-        "nmauee_inner_pct",
-        "nmauee_outer_pct",
-        "control_effort_n",
-        "fdd_mae",
-        "fdd_detect_s",
-        "h1_min",
-        "h2_min",
-        "h3_min",
-        "h4_min",
-        "h1_violation_s",
-        "h2_violation_s",
-        "h3_violation_s",
-        "h4_violation_s",
-        "max_cross_track_m",
-        "qp_solves",
-        "qp_infeasible",
-        "outcome",
-        "sim_time_s",
-    ] {
-        assert!(v.get(key).is_some(), "missing {key}");
-    }
+    // Exactly the run schema's metric columns, plus the flight's outcome.
+    use gauntlet_engine::campaign::schema::{Group, TAIL};
+    let mut want: Vec<&str> = TAIL
+        .iter()
+        .filter(|c| c.group == Group::Metric)
+        .map(|c| c.name)
+        .chain(["outcome"])
+        .collect();
+    want.sort_unstable();
+    let got: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(got, want);
     assert_eq!(v["outcome"], "completed");
     // The Parquet file holds one row per 10 ms control period.
     use parquet::file::reader::{FileReader, SerializedFileReader};

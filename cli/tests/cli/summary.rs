@@ -14,17 +14,8 @@ use gauntlet_campaign::row::RunRow;
 use crate::support::textbook::{close, type7, wilson};
 use crate::support::{gauntlet_ok, stdout_json, temp_dir};
 
-/// The summary's default metrics (as `gauntlet_reports::DEFAULT_METRICS`).
-const METRICS: [&str; 8] = [
-    "rrmse_pos_pct",
-    "rrmse_att_pct",
-    "mae_z_m",
-    "max_cross_track_m",
-    "control_effort_n",
-    "nmauee_inner_pct",
-    "fdd_detect_s",
-    "wall_time_ms",
-];
+/// The summary's default metrics: the run schema's.
+const METRICS: [&str; 8] = gauntlet_engine::campaign::schema::DEFAULT_METRICS;
 
 /// `runs` one-second hovers (300 make three parts of at most 128 runs) with 0–3 rotor
 /// faults at 0.2–0.8 s and dispersed mass and wind; success needs a
@@ -292,4 +283,37 @@ fn run_campaign_dir_without_runs(base: &Path) -> PathBuf {
         std::fs::remove_file(e.unwrap().path()).unwrap();
     }
     dir
+}
+
+/// Issue 19: the README's main job flies the paper's S3, whose eq. 71 fails
+/// eight rotors (1, 3, 6, 7, 11, 14, 16, 18) in every run; grouped by
+/// `fault_count`, all 24 runs are in the group 8.
+#[test]
+fn smoke_campaign_groups_every_run_under_eight_faults() {
+    let base = temp_dir("smoke-faults");
+    let dir = base.path().join("smoke");
+    let spec = crate::support::repo().join("campaigns/smoke.toml");
+    let campaigns = crate::support::repo().join("campaigns");
+    gauntlet_ok(&[
+        "campaign",
+        "run",
+        spec.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--campaigns",
+        campaigns.to_str().unwrap(),
+        "--json",
+    ]);
+    let out = stdout_json(&gauntlet_ok(&[
+        "campaign",
+        "summary",
+        dir.to_str().unwrap(),
+        "--by",
+        "fault_count",
+        "--json",
+    ]));
+    let groups = out["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 1, "{groups:?}");
+    assert_eq!(groups[0]["key"], json!(8));
+    assert_eq!(groups[0]["runs"], json!(24));
 }
