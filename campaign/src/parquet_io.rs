@@ -29,8 +29,8 @@ use anyhow::{anyhow, bail, Context};
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{
-    Array, ArrayRef, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray,
-    StructArray, UInt32Array, UInt64Array,
+    Array, ArrayRef, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, StructArray,
+    UInt32Array, UInt64Array,
 };
 use arrow_buffer::OffsetBuffer;
 use arrow_schema::{DataType, Field, Fields, Schema};
@@ -53,7 +53,10 @@ pub enum Access {
     /// The run outcome: Utf8, not null, one of [`RunOutcome::ALL`]'s names.
     Outcome(fn(&RunRow) -> RunOutcome, fn(&mut RunRow, RunOutcome)),
     /// The flown fault events: List<Struct<...>> (schema::FAULT_EVENT_FIELDS), not null.
-    FaultEvents(fn(&RunRow) -> &[FaultEvent], fn(&mut RunRow, Vec<FaultEvent>)),
+    FaultEvents(
+        fn(&RunRow) -> &[FaultEvent],
+        fn(&mut RunRow, Vec<FaultEvent>),
+    ),
     /// Utf8, nullable.
     OptStr(fn(&RunRow) -> Option<&str>, fn(&mut RunRow, Option<String>)),
     /// UInt64, not null.
@@ -199,7 +202,10 @@ pub const TAIL_COLUMNS: &[Column] = &[
     },
     Column {
         name: "fault_severities",
-        access: Access::ListF64(|r| r.fault_severities.as_slice(), |r, v| r.fault_severities = v),
+        access: Access::ListF64(
+            |r| r.fault_severities.as_slice(),
+            |r, v| r.fault_severities = v,
+        ),
     },
     Column {
         name: "fault_onsets_s",
@@ -360,19 +366,51 @@ fn fixed_array(access: &Access, rows: &[RunRow]) -> ArrayRef {
 
 /// The fault-event fields of one event, in schema order: (rotor, kind,
 /// start, end, from, to, throttle), null where the kind has no such field.
-pub(crate) type EventFields = (u32, &'static str, f64, Option<f64>, Option<f64>, Option<f64>, Option<f64>);
+pub(crate) type EventFields = (
+    u32,
+    &'static str,
+    f64,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+);
 
 pub(crate) fn event_fields(e: &FaultEvent) -> EventFields {
     match *e {
-        FaultEvent::Step { rotor, start_s, alpha } => {
-            (rotor as u32, "step", start_s, None, None, Some(alpha), None)
-        }
-        FaultEvent::Ramp { rotor, start_s, end_s, from, to } => {
-            (rotor as u32, "ramp", start_s, Some(end_s), Some(from), Some(to), None)
-        }
-        FaultEvent::Stuck { rotor, start_s, throttle } => {
-            (rotor as u32, "stuck", start_s, None, None, None, Some(throttle))
-        }
+        FaultEvent::Step {
+            rotor,
+            start_s,
+            alpha,
+        } => (rotor as u32, "step", start_s, None, None, Some(alpha), None),
+        FaultEvent::Ramp {
+            rotor,
+            start_s,
+            end_s,
+            from,
+            to,
+        } => (
+            rotor as u32,
+            "ramp",
+            start_s,
+            Some(end_s),
+            Some(from),
+            Some(to),
+            None,
+        ),
+        FaultEvent::Stuck {
+            rotor,
+            start_s,
+            throttle,
+        } => (
+            rotor as u32,
+            "stuck",
+            start_s,
+            None,
+            None,
+            None,
+            Some(throttle),
+        ),
     }
 }
 
@@ -421,7 +459,11 @@ fn decode_events(items: &StructArray, row: usize) -> anyhow::Result<Vec<FaultEve
         .map(|i| {
             let (rotor, start_s) = (rotor.value(i) as usize, start.value(i));
             Ok(match kind.value(i) {
-                "step" => FaultEvent::Step { rotor, start_s, alpha: need(to, i, "to")? },
+                "step" => FaultEvent::Step {
+                    rotor,
+                    start_s,
+                    alpha: need(to, i, "to")?,
+                },
                 "ramp" => FaultEvent::Ramp {
                     rotor,
                     start_s,
@@ -906,9 +948,23 @@ mod tests {
             fault_severities: vec![0.0, 0.35],
             fault_onsets_s: vec![5.0, 7.25],
             fault_events: vec![
-                FaultEvent::Step { rotor: 1, start_s: 5.0, alpha: 0.0 },
-                FaultEvent::Ramp { rotor: 4, start_s: 7.25, end_s: 9.5, from: 1.0, to: 0.35 },
-                FaultEvent::Stuck { rotor: 4, start_s: 12.0, throttle: 0.625 },
+                FaultEvent::Step {
+                    rotor: 1,
+                    start_s: 5.0,
+                    alpha: 0.0,
+                },
+                FaultEvent::Ramp {
+                    rotor: 4,
+                    start_s: 7.25,
+                    end_s: 9.5,
+                    from: 1.0,
+                    to: 0.35,
+                },
+                FaultEvent::Stuck {
+                    rotor: 4,
+                    start_s: 12.0,
+                    throttle: 0.625,
+                },
             ],
             variant: "full".into(),
             outcome: RunOutcome::Completed,
@@ -954,7 +1010,11 @@ mod tests {
             failed_rotors: vec![6],
             fault_severities: vec![f64::NAN],
             fault_onsets_s: vec![f64::NEG_INFINITY],
-            fault_events: vec![FaultEvent::Step { rotor: 6, start_s: f64::NEG_INFINITY, alpha: 0.5 }],
+            fault_events: vec![FaultEvent::Step {
+                rotor: 6,
+                start_s: f64::NEG_INFINITY,
+                alpha: 0.5,
+            }],
             variant: "full".into(),
             outcome: RunOutcome::Panicked,
             success: false,
@@ -1178,7 +1238,9 @@ mod tests {
                 .collect()
         };
         let schema = |t: &[schema::Column]| -> Vec<(&str, DataType, bool)> {
-            t.iter().map(|c| (c.name, arrow(c.ty), c.nullable)).collect()
+            t.iter()
+                .map(|c| (c.name, arrow(c.ty), c.nullable))
+                .collect()
         };
         assert_eq!(ours(HEAD_COLUMNS), schema(&schema::HEAD));
         assert_eq!(ours(TAIL_COLUMNS), schema(&schema::TAIL));
@@ -1195,12 +1257,13 @@ mod tests {
         let rows = sample_rows();
         write_part(&path, &rows).unwrap();
         // Rewrite the file without `fault_events`, as an older build wrote it.
-        let batches: Vec<RecordBatch> = ParquetRecordBatchReaderBuilder::try_new(File::open(&path).unwrap())
-            .unwrap()
-            .build()
-            .unwrap()
-            .map(|b| b.unwrap())
-            .collect();
+        let batches: Vec<RecordBatch> =
+            ParquetRecordBatchReaderBuilder::try_new(File::open(&path).unwrap())
+                .unwrap()
+                .build()
+                .unwrap()
+                .map(|b| b.unwrap())
+                .collect();
         let old = dir.join("old.parquet");
         let idx = batches[0].schema().index_of("fault_events").unwrap();
         let mut writer = None;

@@ -6,11 +6,11 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use gauntlet_engine::faults::FaultEvent;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
-use gauntlet_engine::faults::FaultEvent;
 use serde_json::{json, Map, Value};
 
 use crate::parquet_io::{write_part, Access, Column, HEAD_COLUMNS, TAIL_COLUMNS};

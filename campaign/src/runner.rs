@@ -76,7 +76,12 @@ pub fn run_one(campaign: &Campaign, id: &str, index: u64, fly: &FlyFn) -> RunRow
             .map(|(n, v)| (n.to_string(), *v))
             .collect(),
         fault_count: plan.faults.count() as u32,
-        failed_rotors: plan.faults.failed_rotors().iter().map(|&r| r as u32).collect(),
+        failed_rotors: plan
+            .faults
+            .failed_rotors()
+            .iter()
+            .map(|&r| r as u32)
+            .collect(),
         fault_severities: plan.faults.final_alphas(),
         fault_onsets_s: plan.faults.first_onsets_s(),
         fault_events: plan.faults.events.clone(),
@@ -367,11 +372,7 @@ mod tests {
         dir.parts()
             .unwrap()
             .iter()
-            .map(|p| {
-                crate::parquet_io::read_run_indices(p)
-                    .unwrap()
-                    .len()
-            })
+            .map(|p| crate::parquet_io::read_run_indices(p).unwrap().len())
             .collect()
     }
 
@@ -396,7 +397,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(part_sizes(&dir), [3, 3, 3, 1]);
-        assert_eq!((meta.status, meta.counts.done), (CampaignStatus::Completed, 10));
+        assert_eq!(
+            (meta.status, meta.counts.done),
+            (CampaignStatus::Completed, 10)
+        );
         assert_eq!(dir.recorded().unwrap(), (0..10).collect());
         std::fs::remove_dir_all(&root).ok();
     }

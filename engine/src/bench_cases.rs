@@ -100,8 +100,8 @@ impl FddCase {
 }
 
 /// Attitude rows of magnitude ~1 (roll, pitch from the rotor azimuths, yaw
-/// from the spin directions, altitude −f/m).
-fn attitude_regressor(n: usize) -> DMatrix<f64> {
+/// from the spin directions, altitude −f/m); the FDD's tests use them too.
+pub(crate) fn attitude_regressor(n: usize) -> DMatrix<f64> {
     DMatrix::from_fn(4, n, |i, j| {
         let beta = std::f64::consts::TAU * j as f64 / n as f64 + 0.26;
         match i {
@@ -181,8 +181,8 @@ impl SafetyState {
             euler: Vector3::new(0.05, -0.03, 0.7),
             unc: Vector3::new(0.3, -0.2, 0.2),
             alpha: vec![
-                1.0, 0.95, 0.0, 0.8, 1.0, 0.7, 1.0, 0.9, 0.85, 1.0, 0.6, 1.0, 0.75, 1.0, 0.9,
-                1.0, 0.5, 0.95,
+                1.0, 0.95, 0.0, 0.8, 1.0, 0.7, 1.0, 0.9, 0.85, 1.0, 0.6, 1.0, 0.75, 1.0, 0.9, 1.0,
+                0.5, 0.95,
             ],
             u_nom: (0..ROTORS)
                 .map(|j| 260.0 + 40.0 * (j as f64 * 1.3).sin())

@@ -79,6 +79,7 @@ impl ServeConfig {
 
     /// The simulation threads: as set, or every core.
     pub fn threads(&self) -> usize {
-        self.threads.unwrap_or_else(gauntlet_campaign::pool::all_cores)
+        self.threads
+            .unwrap_or_else(gauntlet_campaign::pool::all_cores)
     }
 }

@@ -7,7 +7,9 @@ pub const DOCUMENT: &str = include_str!("openapi.json");
 
 #[cfg(test)]
 mod tests {
-    use gauntlet_engine::campaign::schema::{self, ColumnType, DEFAULT_METRICS, FAULT_EVENT_FIELDS};
+    use gauntlet_engine::campaign::schema::{
+        self, ColumnType, DEFAULT_METRICS, FAULT_EVENT_FIELDS,
+    };
     use serde_json::Value;
 
     fn document() -> Value {
@@ -68,7 +70,9 @@ mod tests {
     #[test]
     fn the_documented_default_metrics_are_the_schemas() {
         let text = super::DOCUMENT;
-        let at = text.find("Comma-separated numeric columns (default: ").unwrap();
+        let at = text
+            .find("Comma-separated numeric columns (default: ")
+            .unwrap();
         let rest = &text[at + "Comma-separated numeric columns (default: ".len()..];
         let listed: Vec<&str> = rest[..rest.find(')').unwrap()].split(", ").collect();
         assert_eq!(listed, DEFAULT_METRICS);

@@ -12,13 +12,13 @@ use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Extension, Json, Router};
-use gauntlet_engine::campaign::spec::CampaignSpec;
 use gauntlet_campaign::flight::{fly_run, Record};
 use gauntlet_campaign::spec_file::{
     open_campaign, parse_spec as parse_spec_text, resolve, Resolved, SpecError, SpecFormat,
     SpecText,
 };
 use gauntlet_campaign::timeseries_file::write_timeseries;
+use gauntlet_engine::campaign::spec::CampaignSpec;
 use serde::Deserialize;
 use serde_json::{json, Value};
 

@@ -32,8 +32,16 @@ fn fly(spec: &str, dir: &Path) -> Vec<RunRow> {
     );
     let root = dir.join("c");
     let d = CampaignDir::create(&root, &meta).unwrap();
-    run_missing(&d, meta, &resolved.campaign, 2, &AtomicBool::new(false), &Quiet, &fly_plan)
-        .unwrap();
+    run_missing(
+        &d,
+        meta,
+        &resolved.campaign,
+        2,
+        &AtomicBool::new(false),
+        &Quiet,
+        &fly_plan,
+    )
+    .unwrap();
     let mut rows = Vec::new();
     for part in d.parts().unwrap() {
         rows.extend(gauntlet_campaign::parquet_io::read_part(&part).unwrap());
@@ -66,8 +74,18 @@ fn scenario_faults_alone_fill_the_fault_columns() {
         assert_eq!(
             six,
             [
-                &FaultEvent::Ramp { rotor: 6, start_s: 90.0, end_s: 140.0, from: 1.0, to: 0.5 },
-                &FaultEvent::Step { rotor: 6, start_s: 140.0, alpha: 0.5 },
+                &FaultEvent::Ramp {
+                    rotor: 6,
+                    start_s: 90.0,
+                    end_s: 140.0,
+                    from: 1.0,
+                    to: 0.5
+                },
+                &FaultEvent::Step {
+                    rotor: 6,
+                    start_s: 140.0,
+                    alpha: 0.5
+                },
             ]
         );
     }
@@ -84,14 +102,25 @@ fn dispersed_faults_keep_their_values() {
         dir.path(),
     );
     for r in &rows {
-        assert_eq!((r.fault_count, r.failed_rotors.as_slice()), (2, &[2, 5][..]));
+        assert_eq!(
+            (r.fault_count, r.failed_rotors.as_slice()),
+            (2, &[2, 5][..])
+        );
         assert_eq!(r.fault_severities, [0.25, 0.25]);
         assert_eq!(r.fault_onsets_s, [60.0, 60.0]);
         assert_eq!(
             r.fault_events,
             [
-                FaultEvent::Step { rotor: 2, start_s: 60.0, alpha: 0.25 },
-                FaultEvent::Step { rotor: 5, start_s: 60.0, alpha: 0.25 },
+                FaultEvent::Step {
+                    rotor: 2,
+                    start_s: 60.0,
+                    alpha: 0.25
+                },
+                FaultEvent::Step {
+                    rotor: 5,
+                    start_s: 60.0,
+                    alpha: 0.25
+                },
             ]
         );
     }
@@ -112,7 +141,10 @@ fn scenario_and_dispersed_faults_merge_the_later_event_deciding() {
     for r in &rows {
         assert_eq!(r.fault_count, 9);
         assert_eq!(r.failed_rotors, [1, 3, 6, 7, 9, 11, 14, 16, 18]);
-        assert_eq!(r.fault_severities, [0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.6, 0.0]);
+        assert_eq!(
+            r.fault_severities,
+            [0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.6, 0.0]
+        );
         assert_eq!(
             r.fault_onsets_s,
             [40.0, 90.0, 90.0, 180.0, 100.0, 180.0, 140.0, 180.0, 140.0]
@@ -120,6 +152,13 @@ fn scenario_and_dispersed_faults_merge_the_later_event_deciding() {
         assert_eq!(r.fault_events.len(), 11);
         let six: Vec<&FaultEvent> = r.fault_events.iter().filter(|e| e.rotor() == 6).collect();
         assert_eq!(six.len(), 3);
-        assert_eq!(six[1], &FaultEvent::Step { rotor: 6, start_s: 100.0, alpha: 0.0 });
+        assert_eq!(
+            six[1],
+            &FaultEvent::Step {
+                rotor: 6,
+                start_s: 100.0,
+                alpha: 0.0
+            }
+        );
     }
 }

@@ -3,7 +3,7 @@
 
 pub mod dispersion;
 pub mod distribution;
-pub mod schema;
 pub mod sampling;
+pub mod schema;
 pub mod spec;
 pub mod verdict;

@@ -110,13 +110,19 @@ const fn col(
 }
 
 /// A flight-report metric: nullable (null when the run has no report).
-const fn metric(name: &'static str, ty: ColumnType, unit: &'static str, doc: &'static str) -> Column {
+const fn metric(
+    name: &'static str,
+    ty: ColumnType,
+    unit: &'static str,
+    doc: &'static str,
+) -> Column {
     col(name, ty, true, unit, Group::Metric, doc)
 }
 
 use ColumnType::{Boolean, Float64, ListFaultEvent, ListFloat64, ListUInt32, UInt32, UInt64, Utf8};
 
 /// The columns before the parameter columns, in order.
+#[rustfmt::skip]
 pub const HEAD: [Column; 3] = [
     col("campaign_id", Utf8, false, "", Group::Identity, "the campaign's id (its directory name)"),
     col("run_index", UInt64, false, "", Group::Identity, "run index, 0-based, unique within the campaign"),
@@ -134,6 +140,7 @@ pub const PARAMETER: Column = col(
 );
 
 /// The fields of one `fault_events` item, in order: (name, type, nullable, meaning).
+#[rustfmt::skip]
 pub const FAULT_EVENT_FIELDS: [(&str, ColumnType, bool, &str); 7] = [
     ("rotor", UInt32, false, "rotor number, 1-based"),
     ("kind", Utf8, false, "step, ramp or stuck"),
@@ -147,6 +154,7 @@ pub const FAULT_EVENT_FIELDS: [(&str, ColumnType, bool, &str); 7] = [
 /// The columns after the parameter columns, in order. The flight-report
 /// metrics follow `FlightReport`'s field order (its `outcome` is the row's
 /// `outcome` column).
+#[rustfmt::skip]
 pub const TAIL: [Column; 36] = [
     col("fault_count", UInt32, false, "", Group::Faults,
         "how many distinct rotors had a fault during the flight, from every source (the base scenario's faults and the campaign's dispersed ones)"),
@@ -292,11 +300,32 @@ mod tests {
         // Written out from `FlightReport`'s definition (report.rs), without
         // `outcome`, which the row's own column holds.
         let report_fields = [
-            "mae_x_m", "mae_y_m", "mae_z_m", "rmse_pos_m", "rrmse_att_pct", "rrmse_pos_pct",
-            "nmauee_inner_pct", "nmauee_outer_pct", "control_effort_n", "fdd_mae",
-            "fdd_detect_s", "fdd_undetected", "fdd_false_alarm_s", "h1_min", "h2_min", "h3_min",
-            "h4_min", "h1_violation_s", "h2_violation_s", "h3_violation_s", "h4_violation_s",
-            "max_cross_track_m", "qp_solves", "qp_infeasible", "outcome_detail", "sim_time_s",
+            "mae_x_m",
+            "mae_y_m",
+            "mae_z_m",
+            "rmse_pos_m",
+            "rrmse_att_pct",
+            "rrmse_pos_pct",
+            "nmauee_inner_pct",
+            "nmauee_outer_pct",
+            "control_effort_n",
+            "fdd_mae",
+            "fdd_detect_s",
+            "fdd_undetected",
+            "fdd_false_alarm_s",
+            "h1_min",
+            "h2_min",
+            "h3_min",
+            "h4_min",
+            "h1_violation_s",
+            "h2_violation_s",
+            "h3_violation_s",
+            "h4_violation_s",
+            "max_cross_track_m",
+            "qp_solves",
+            "qp_infeasible",
+            "outcome_detail",
+            "sim_time_s",
         ];
         let metrics: Vec<&str> = TAIL
             .iter()

@@ -22,8 +22,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config_error::{finite, non_negative, positive, ConfigError};
 use crate::linalg::{
-    cholesky_solve, dot, forget_and_add_rows, inverse_diagonal_entry, jacobi_solve,
-    jacobi_sweeps, measure_dominance, with_const_n, Dominance,
+    cholesky_solve, dot, forget_and_add_rows, inverse_diagonal_entry, jacobi_solve, jacobi_sweeps,
+    measure_dominance, with_const_n, Dominance,
 };
 use crate::vehicle::MotorParams;
 
@@ -1039,26 +1039,9 @@ mod tests {
         );
     }
 
-    /// Synthetic attitude rows consistent with α: Φ_att of magnitude ~1 (roll,
-    /// pitch from the rotor azimuths, yaw from the spin directions, altitude
-    /// −f/m), ȳ_att = Φ_att α + noise.
-    fn attitude_regressor(n: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(4, n, |i, j| {
-            let beta = std::f64::consts::TAU * j as f64 / n as f64 + 0.26;
-            match i {
-                0 => -1.15 * beta.sin(),
-                1 => 1.15 * beta.cos(),
-                2 => {
-                    if j % 2 == 0 {
-                        -0.02
-                    } else {
-                        0.02
-                    }
-                }
-                _ => -0.545,
-            }
-        })
-    }
+    // Synthetic attitude rows consistent with α (the benchmark's, so the two
+    // exercise the same rows): ȳ_att = Φ_att α + noise.
+    use crate::bench_cases::attitude_regressor;
 
     #[test]
     fn rotors_with_faults_are_diagnosed() {
@@ -1260,10 +1243,7 @@ mod tests {
                         assert!(flagged[j], "n {n} trial {trial}: rotor {j}");
                     }
                     if j != weak && scale <= 10.0 {
-                        assert!(
-                            !flagged[j],
-                            "n {n} trial {trial}: healthy {j} flagged"
-                        );
+                        assert!(!flagged[j], "n {n} trial {trial}: healthy {j} flagged");
                     }
                 }
             }

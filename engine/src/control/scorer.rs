@@ -148,7 +148,10 @@ impl<'a> Scorer<'a> {
         if let Some(outcome) = out.safety_filter {
             self.count_filter(outcome);
         }
-        self.scenario.environment.faults.alphas_into(t, &mut self.alpha_true);
+        self.scenario
+            .environment
+            .faults
+            .alphas_into(t, &mut self.alpha_true);
         let truth = Truth::of(state);
         // U over the interval just flown, scored against the Û made at its start.
         let (u_true, uh_true, u_hat_prev, d_h_prev) =
