@@ -41,16 +41,15 @@ pub fn start(
     fly: SharedFly,
     flush: FlushPolicy,
 ) -> anyhow::Result<Arc<AppState>> {
-    let args = config;
-    std::fs::create_dir_all(&args.data)
-        .with_context(|| format!("creating --data {}", args.data.display()))?;
-    let registry = Arc::new(Registry::open(&args.data.join("registry.sqlite"))?);
+    std::fs::create_dir_all(&config.data)
+        .with_context(|| format!("creating --data {}", config.data.display()))?;
+    let registry = Arc::new(Registry::open(&config.data.join("registry.sqlite"))?);
     let metrics = Arc::new(metrics::Metrics::default());
-    let pool = Arc::new(sim_pool(args.threads(), args.sim_nice)?);
+    let pool = Arc::new(sim_pool(config.threads(), config.sim_nice)?);
     let scheduler = Scheduler::new(
         registry.clone(),
         pool.clone(),
-        args.max_running,
+        config.max_running,
         fly,
         metrics.clone(),
         flush,
@@ -60,11 +59,11 @@ pub fn start(
         scheduler.clone(),
         metrics,
         pool,
-        &args.data,
-        args.campaigns.clone(),
-        args.max_runs,
-        args.max_body_bytes,
-        args.token.clone(),
+        &config.data,
+        config.campaigns.clone(),
+        config.max_runs,
+        config.max_body_bytes,
+        config.token.clone(),
     )?);
     scheduler.start()?;
     Ok(app)
@@ -78,9 +77,8 @@ pub fn app(state: Arc<AppState>) -> axum::Router {
 /// Serves `config` until Ctrl-C or SIGTERM, then stops gracefully: the runs
 /// in flight are written and their campaigns resume at the next start.
 pub fn serve(config: ServeConfig) -> anyhow::Result<()> {
-    let args = config;
-    args.validate()?;
-    let app = start(&args, Arc::new(fly_plan), FlushPolicy::default())?;
+    config.validate()?;
+    let app = start(&config, Arc::new(fly_plan), FlushPolicy::default())?;
     let router = self::app(app.clone());
     // tokio's workers only serve HTTP; two are plenty and keep the
     // simulation pool's cores for flights.
@@ -89,15 +87,15 @@ pub fn serve(config: ServeConfig) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     rt.block_on(async {
-        let listener = tokio::net::TcpListener::bind(args.addr)
+        let listener = tokio::net::TcpListener::bind(config.addr)
             .await
-            .with_context(|| format!("listening on {}", args.addr))?;
+            .with_context(|| format!("listening on {}", config.addr))?;
         eprintln!(
             "gauntlet serve: listening on http://{} (data in {}, {} simulation threads, at most {} campaigns at once)",
             listener.local_addr()?,
-            args.data.display(),
-            args.threads(),
-            args.max_running
+            config.data.display(),
+            config.threads(),
+            config.max_running
         );
         axum::serve(listener, router)
             .with_graceful_shutdown(stop_signal())

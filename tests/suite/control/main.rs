@@ -257,3 +257,56 @@ fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_break
     }
     assert!(on.qp_solves > 100, "{}", on.qp_solves);
 }
+
+/// A controller of the user's own, flown by the same loop as the paper's:
+/// every motor off. The loop and the scorer treat it like any other: the
+/// vehicle falls from its 30 m hover, no faster than free fall
+/// (t ≥ √(2 h / g) for the ≥ 25 m from the CoG's 30 m to the skids' contact),
+/// and what the scorer reads from this controller is its own: zero thrust
+/// commands make zero control effort (eq. 75), and an α̂ of 1 on healthy
+/// rotors a zero FDD error.
+#[test]
+fn a_user_controller_is_flown_and_scored_by_the_same_loop() {
+    use gauntlet_engine::control::controller::{ControlOutput, Controller};
+    use gauntlet_engine::control::trajectory::RefSample;
+    use gauntlet_engine::sensors::Measurement;
+    use nalgebra::{Vector3, Vector4};
+
+    struct MotorsOff {
+        zeros: Vec<f64>,
+        ones: Vec<f64>,
+    }
+    impl Controller for MotorsOff {
+        fn step(&mut self, _: &Measurement, _: &RefSample) -> ControlOutput<'_> {
+            ControlOutput {
+                throttle: &self.zeros,
+                thrust_n: &self.zeros,
+                attitude_reference_rad: Vector3::zeros(),
+                virtual_command: Vector4::zeros(),
+                virtual_applied: Vector4::zeros(),
+                alpha_hat: &self.ones,
+                estimates: None,
+                safety_filter: None,
+            }
+        }
+    }
+    let s = Scenario::from_toml_str(
+        "name = \"drop\"\nduration_s = 10.0\n\
+         trajectory = { kind = \"hover\", north_m = 0.0, east_m = 0.0, altitude_m = 30.0, yaw_deg = 0.0 }\n",
+    )
+    .unwrap();
+    let setup = FlightSetup::new(&s).unwrap();
+    let n = setup.plant().vehicle.rotor_count();
+    let mut off = MotorsOff {
+        zeros: vec![0.0; n],
+        ones: vec![1.0; n],
+    };
+    let r = setup.fly_with(&mut off, 1, None);
+    assert_eq!(r.outcome, FlightOutcome::Crashed, "{}", r.outcome_detail);
+    let free_fall = (2.0 * 25.0 / 9.80665_f64).sqrt();
+    assert!(r.sim_time_s >= free_fall, "fell in {} s", r.sim_time_s);
+    assert_eq!(r.control_effort_n, 0.0);
+    assert_eq!(r.fdd_mae, 0.0);
+    // The paper's controller on the same scenario holds the hover.
+    assert_eq!(setup.fly(1, None).outcome, FlightOutcome::Completed);
+}
