@@ -4,6 +4,9 @@
 //! (numpy-default) [`quantiles`] and [`Summary`]s (issue #4), and
 //! [`campaign_stats`], which computes all of them with polars over a
 //! campaign's Parquet parts, optionally grouped by a column (issue #5).
+//! [`rank_tests`] holds the paired (Wilcoxon signed-rank) and unpaired
+//! (Mann–Whitney U) comparisons of two campaigns with Hodges–Lehmann shift
+//! intervals (issue #14).
 //!
 //! The numbers end up in safety cases, so every definition is stated in the
 //! function's documentation, precisely enough to reproduce in numpy, R or
@@ -41,6 +44,7 @@ mod campaign_stats;
 mod error;
 mod proportion;
 mod quantile;
+pub mod rank_tests;
 
 pub use campaign_stats::{
     campaign_stats, CampaignStats, CampaignStatsError, GroupStats, RateStats, StatsQuery, BARRIERS,
