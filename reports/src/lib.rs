@@ -39,6 +39,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod binary_tests;
 mod binomial;
 mod campaign_stats;
 mod error;
