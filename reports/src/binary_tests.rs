@@ -866,7 +866,7 @@ mod tests {
         // fisher_exact([[1100,10**6-1100],[1000,10**6-1000]], alternative="greater")
         // gives 0.01531653887463175, 2.4e-10 off (its hypergeom tail).
         let p = fisher_exact_worse(1000, 1_000_000, 1100, 1_000_000).unwrap();
-        assert!(rel(p, 0.015316538870969320) < 1e-13, "{p}");
+        assert!(rel(p, 0.015_316_538_870_969_32) < 1e-13, "{p}");
         assert!(rel(p, 0.01531653887463175) < 1e-9, "{p}");
     }
 
