@@ -183,6 +183,10 @@ pub const HEAD_COLUMNS: &[Column] = &[
         access: Access::U64(|r| r.run_index, |r, v| r.run_index = v),
     },
     Column {
+        name: "sample_index",
+        access: Access::U64(|r| r.sample_index, |r, v| r.sample_index = v),
+    },
+    Column {
         name: "seed",
         access: Access::U64(|r| r.seed, |r, v| r.seed = v),
     },
@@ -541,6 +545,8 @@ struct Layout {
     fixed: Vec<(usize, &'static Column)>,
     /// (column index in the file, name) for every parameter column, in file order.
     parameters: Vec<(usize, String)>,
+    /// The part predates `sample_index`: each run flew the sample of its own index.
+    sample_is_run: bool,
 }
 
 fn layout(schema: &Schema, path: &Path) -> anyhow::Result<Layout> {
@@ -579,13 +585,19 @@ fn layout(schema: &Schema, path: &Path) -> anyhow::Result<Layout> {
         }
         parameters.push((idx, field.name().clone()));
     }
-    Ok(Layout { fixed, parameters })
+    let sample_is_run = schema.column_with_name("sample_index").is_none();
+    Ok(Layout {
+        fixed,
+        parameters,
+        sample_is_run,
+    })
 }
 
 fn blank_row(parameters: &[(usize, String)]) -> RunRow {
     RunRow {
         campaign_id: String::new(),
         run_index: 0,
+        sample_index: 0,
         seed: 0,
         parameters: parameters.iter().map(|(_, n)| (n.clone(), 0.0)).collect(),
         fault_count: 0,
@@ -828,6 +840,9 @@ fn decode_batch(
                 required - present[i]
             );
         }
+        if layout.sample_is_run {
+            row.sample_index = row.run_index;
+        }
         out.push(row);
     }
     Ok(())
@@ -941,6 +956,7 @@ mod tests {
         let completed = RunRow {
             campaign_id: "smoke".into(),
             run_index: 0,
+            sample_index: 0,
             seed: u64::MAX,
             parameters: params(3.5, 1.0 / 3.0),
             fault_count: 2,
@@ -987,6 +1003,7 @@ mod tests {
         let left = RunRow {
             campaign_id: "smoke".into(),
             run_index: 7,
+            sample_index: 3,
             seed: 42,
             parameters: params(f64::NAN, f64::MIN_POSITIVE / 2.0),
             fault_count: 0,
@@ -1004,6 +1021,7 @@ mod tests {
         let panicked = RunRow {
             campaign_id: "smoke".into(),
             run_index: 3,
+            sample_index: 1,
             seed: 0,
             parameters: params(-1e300, 0.1 + 0.2),
             fault_count: 1,
@@ -1248,8 +1266,8 @@ mod tests {
         assert_eq!(names.len(), HEAD_COLUMNS.len() + TAIL_COLUMNS.len());
     }
 
-    /// A part written before `fault_events` existed still reads, the column
-    /// empty.
+    /// A part written before `sample_index` and `fault_events` existed
+    /// still reads: each run flew its own sample, and no events are listed.
     #[test]
     fn parts_without_the_added_columns_still_read() {
         let dir = temp_dir("old-part");
@@ -1265,11 +1283,13 @@ mod tests {
                 .map(|b| b.unwrap())
                 .collect();
         let old = dir.join("old.parquet");
-        let idx = batches[0].schema().index_of("fault_events").unwrap();
         let mut writer = None;
         for b in &batches {
             let mut b = b.clone();
-            b.remove_column(idx);
+            for name in ["fault_events", "sample_index"] {
+                let idx = b.schema().index_of(name).unwrap();
+                b.remove_column(idx);
+            }
             let w = writer.get_or_insert_with(|| {
                 ArrowWriter::try_new(File::create(&old).unwrap(), b.schema(), None).unwrap()
             });
@@ -1280,10 +1300,12 @@ mod tests {
         let mut want = rows;
         for r in &mut want {
             r.fault_events.clear();
+            r.sample_index = r.run_index;
         }
         assert_eq!(back.len(), want.len());
         for (a, b) in back.iter().zip(&want) {
             assert_eq!(a.fault_events, b.fault_events);
+            assert_eq!(a.sample_index, b.sample_index);
             assert_eq!(a.failed_rotors, b.failed_rotors);
             assert_eq!(a.run_index, b.run_index);
         }
@@ -1310,10 +1332,11 @@ mod tests {
             .collect();
         let names: Vec<&str> = got.iter().map(|g| g.0.as_str()).collect();
         assert_eq!(
-            &names[..6],
+            &names[..7],
             &[
                 "campaign_id",
                 "run_index",
+                "sample_index",
                 "seed",
                 "wind_speed_mps",
                 "mass_scale",

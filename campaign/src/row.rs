@@ -86,7 +86,9 @@ pub struct RunRow {
     pub campaign_id: String,
     /// Run index, 0-based, unique within the campaign.
     pub run_index: u64,
-    /// The run's flight seed (from the campaign seed and the index).
+    /// The sample point it flew (the run index unless variants are crossed).
+    pub sample_index: u64,
+    /// The run's flight seed (from the campaign seed and the sample index).
     pub seed: u64,
     /// Sampled scalar parameters, `(column, value)`, in campaign order.
     pub parameters: Vec<(String, f64)>,

@@ -69,6 +69,7 @@ pub fn run_one(campaign: &Campaign, id: &str, index: u64, fly: &FlyFn) -> RunRow
     RunRow {
         campaign_id: id.to_string(),
         run_index: index,
+        sample_index: plan.sample,
         seed: plan.seed,
         parameters: plan
             .parameters

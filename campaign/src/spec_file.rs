@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use gauntlet_engine::campaign::spec::{Campaign, CampaignSpec, ScenarioSource};
+use gauntlet_engine::campaign::spec::{Campaign, CampaignSpec, Design, ScenarioSource};
 use gauntlet_engine::ConfigError;
 
 use crate::scenario_file::load_scenario;
@@ -202,6 +202,11 @@ pub fn open_campaign(dir: &Path) -> anyhow::Result<(CampaignDir, CampaignMeta, C
             dir.display()
         );
     };
-    let campaign = Campaign::new(meta.spec.clone(), (**base).clone())?;
+    let mut spec = meta.spec.clone();
+    if spec.design.is_none() && !spec.variants.is_empty() {
+        // Written before designs existed: its variants took turns by run index.
+        spec.design = Some(Design::Cycled);
+    }
+    let campaign = Campaign::new(spec, (**base).clone())?;
     Ok((d, meta, campaign))
 }

@@ -1,5 +1,6 @@
 //! The campaign library end to end: specs flown into part files and read
 //! back. Each test flies real flights of the paper's scenarios.
 
+mod design;
 mod fault_columns;
 mod readme;

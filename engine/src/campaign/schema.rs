@@ -123,10 +123,15 @@ use ColumnType::{Boolean, Float64, ListFaultEvent, ListFloat64, ListUInt32, UInt
 
 /// The columns before the parameter columns, in order.
 #[rustfmt::skip]
-pub const HEAD: [Column; 3] = [
+pub const HEAD: [Column; 4] = [
     col("campaign_id", Utf8, false, "", Group::Identity, "the campaign's id (its directory name)"),
     col("run_index", UInt64, false, "", Group::Identity, "run index, 0-based, unique within the campaign"),
-    col("seed", UInt64, false, "", Group::Identity, "the run's flight seed, a function of the campaign seed and the run index alone"),
+    Column {
+        added_later: true,
+        ..col("sample_index", UInt64, false, "", Group::Identity,
+            "the sample point the run flew: its parameters, faults and flight seed; with design = \"crossed\" every variant flies each sample (run i: sample i / V, variant i mod V), otherwise it is the run index (parts written before it existed: read as the run index)")
+    },
+    col("seed", UInt64, false, "", Group::Identity, "the run's flight seed, a function of the campaign seed and the sample index alone"),
 ];
 
 /// How a parameter column is typed and documented.

@@ -39,12 +39,39 @@ pub struct CampaignSpec {
     /// given, or added to them with `scenario_faults = "keep"`.
     #[serde(default)]
     pub faults: Option<FaultDispersion>,
-    /// Controller variants as a factor: run i flies variant i mod len.
+    /// Controller variants as a factor (see [`Design`] for how they share
+    /// the sample points).
     #[serde(default)]
     pub variants: Vec<Variant>,
+    /// How the variants share the sample points. Absent in a spec: crossed
+    /// when there are variants ([`Campaign::new`] writes it in, so
+    /// `campaign.json` always says which design it flew).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design: Option<Design>,
     /// What makes a run a success.
     #[serde(default)]
     pub success: SuccessCriteria,
+}
+
+/// How `[[variants]]` share the sample points.
+///
+/// Run-index layout, with V variants: **crossed**, run i flies sample point
+/// i / V (its parameters, faults and flight seed) with variant i mod V, so
+/// runs V·s … V·s + V − 1 are sample s flown by every variant, in
+/// `[[variants]]` order, and `runs` must be a multiple of V; the sampling
+/// plan (Sobol, Latin hypercube) stratifies the runs / V sample points.
+/// **Cycled**, run i flies sample point i with variant i mod V: no two
+/// variants see the same point. Without variants both are the same: run i
+/// flies sample i.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Design {
+    /// Every sample point flown by every variant with the same flight seed:
+    /// comparisons of variants within the campaign are paired.
+    Crossed,
+    /// Run i flies sample i with variant i mod V (the layout before designs
+    /// existed; a `campaign.json` without `design` means this).
+    Cycled,
 }
 
 fn default_sampling() -> SamplingMethod {
@@ -240,7 +267,9 @@ impl SuccessCriteria {
 pub struct RunPlan {
     /// Run index (0-based).
     pub index: u64,
-    /// The run's flight seed.
+    /// The sample point it flies ([`Design`]): the run index without variants.
+    pub sample: u64,
+    /// The run's flight seed (a function of the campaign seed and the sample).
     pub seed: u64,
     /// The scenario it flies.
     pub scenario: Scenario,
@@ -288,7 +317,12 @@ pub struct Campaign {
 
 impl Campaign {
     /// Validates `spec` against `base` (its resolved scenario).
-    pub fn new(spec: CampaignSpec, base: Scenario) -> Result<Self, ConfigError> {
+    pub fn new(mut spec: CampaignSpec, base: Scenario) -> Result<Self, ConfigError> {
+        if spec.variants.is_empty() {
+            spec.design = None;
+        } else if spec.design.is_none() {
+            spec.design = Some(Design::Crossed);
+        }
         if spec.name.trim().is_empty() {
             return Err(ConfigError::new("name", "must not be empty"));
         }
@@ -297,10 +331,26 @@ impl Campaign {
         }
         base.validate().map_err(|e| e.within("scenario"))?;
         spec.dispersions.validate()?;
+        let variants = spec.variants.len().max(1) as u64;
+        let samples = if spec.design == Some(Design::Crossed) {
+            if spec.runs % variants != 0 {
+                return Err(ConfigError::new(
+                    "runs",
+                    format!(
+                        "the crossed design flies every sample point with each of the {variants} variants, \
+                         so runs must be a multiple of {variants}, got {} (or set design = \"cycled\")",
+                        spec.runs
+                    ),
+                ));
+            }
+            spec.runs / variants
+        } else {
+            spec.runs
+        };
         let rotor_count = base.vehicle.rotor_count();
         let (max_faults, enumerated) = match &spec.faults {
             None => (0, Vec::new()),
-            Some(f) => validate_faults(f, rotor_count, spec.runs)?,
+            Some(f) => validate_faults(f, rotor_count, samples)?,
         };
         for (k, v) in spec.variants.iter().enumerate() {
             if v.name.trim().is_empty() {
@@ -315,7 +365,7 @@ impl Campaign {
         }
         // One dimension per table entry (dispersed or not), then the faults'.
         let dims = DISPERSIONS.len() + 1 + 3 * max_faults;
-        let plan = SamplingPlan::new(spec.sampling, spec.seed, spec.runs, dims)
+        let plan = SamplingPlan::new(spec.sampling, spec.seed, samples, dims)
             .map_err(|e| e.within("sampling"))?;
         Ok(Self {
             spec,
@@ -327,10 +377,23 @@ impl Campaign {
         })
     }
 
-    /// Run `index`'s scenario and sampled values: a pure function of (seed, index).
+    /// The sample point and the variant (its position in `[[variants]]`)
+    /// run `index` flies, by the campaign's [`Design`].
+    pub fn layout(&self, index: u64) -> (u64, Option<usize>) {
+        let v = self.spec.variants.len() as u64;
+        match (v, self.spec.design) {
+            (0, _) => (index, None),
+            (_, Some(Design::Crossed)) => (index / v, Some((index % v) as usize)),
+            _ => (index, Some((index % v) as usize)),
+        }
+    }
+
+    /// Run `index`'s scenario and sampled values: a pure function of (seed,
+    /// index), through the sample point it flies.
     pub fn run(&self, index: u64) -> RunPlan {
+        let (sample, variant_slot) = self.layout(index);
         let mut u = vec![0.0; self.plan.dims()];
-        self.plan.point(index, &mut u);
+        self.plan.point(sample, &mut u);
         let mut scenario = self.base.clone();
         let mut parameters = Vec::new();
         for (dim, (entry, dist)) in self.spec.dispersions.slots().enumerate() {
@@ -344,7 +407,7 @@ impl Campaign {
             let base_dim = DISPERSIONS.len();
             let rotors: Vec<usize> = match &f.which {
                 RotorSelection::EveryCombination(_) => {
-                    self.enumerated[(index % self.enumerated.len() as u64) as usize].clone()
+                    self.enumerated[(sample % self.enumerated.len() as u64) as usize].clone()
                 }
                 RotorSelection::Sets(sets) => {
                     sets[((u[base_dim] * sets.len() as f64) as usize).min(sets.len() - 1)].clone()
@@ -397,24 +460,26 @@ impl Campaign {
             }
             events.extend(dispersed);
         }
-        let variant = if self.spec.variants.is_empty() {
-            "base".to_string()
-        } else {
-            let v = &self.spec.variants[(index % self.spec.variants.len() as u64) as usize];
-            if let Some(law) = v.outer_law {
-                scenario.controller.outer_law = law;
+        let variant = match variant_slot {
+            None => "base".to_string(),
+            Some(slot) => {
+                let v = &self.spec.variants[slot];
+                if let Some(law) = v.outer_law {
+                    scenario.controller.outer_law = law;
+                }
+                if let Some(a) = v.allocation {
+                    scenario.controller.allocation = a;
+                }
+                if let Some(on) = v.safety_filter {
+                    scenario.safety.enabled = on;
+                }
+                v.name.clone()
             }
-            if let Some(a) = v.allocation {
-                scenario.controller.allocation = a;
-            }
-            if let Some(on) = v.safety_filter {
-                scenario.safety.enabled = on;
-            }
-            v.name.clone()
         };
         RunPlan {
             index,
-            seed: run_seed(self.spec.seed, index),
+            sample,
+            seed: run_seed(self.spec.seed, sample),
             parameters,
             faults: scenario.environment.faults.flown(scenario.duration_s),
             scenario,
@@ -596,15 +661,58 @@ mod tests {
         assert!(counts.iter().all(|&n| n > 20), "{counts:?}");
     }
 
+    const TWO_VARIANTS: &str =
+        "[[variants]]\nname = \"eso-pd\"\n[[variants]]\nname = \"pd\"\nouter_law = \"pd\"\n";
+
     #[test]
-    fn variants_cycle_by_run_index() {
-        let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"eso-pd\"\n[[variants]]\nname = \"pd\"\nouter_law = \"pd\"\n"
-        ))
-        .unwrap();
+    fn cycled_variants_take_turns_by_run_index() {
+        let c = spec(&format!("{BASE}design = \"cycled\"\n{TWO_VARIANTS}")).unwrap();
         assert_eq!(c.run(4).variant, "eso-pd");
         assert_eq!(c.run(5).variant, "pd");
         assert_eq!(c.run(5).scenario.controller.outer_law, OuterLaw::Pd);
+        // Each run its own sample point and seed.
+        assert_eq!((c.run(5).sample, c.run(5).seed), (5, run_seed(7, 5)));
+    }
+
+    #[test]
+    fn crossed_variants_fly_every_sample_point_with_the_same_seed() {
+        // Crossed is the default with variants: runs 2s and 2s + 1 are
+        // sample s, flown by eso-pd then pd.
+        let c = spec(&format!(
+            "{BASE}sampling = \"latin_hypercube\"\n\
+             [dispersions]\nmass_scale = {{ dist = \"uniform\", low = 0.8, high = 1.2 }}\n\
+             [faults]\ncount = {{ dist = \"int_range\", low = 0, high = 2 }}\n\
+             onset_s = {{ dist = \"uniform\", low = 10.0, high = 100.0 }}\n{TWO_VARIANTS}"
+        ))
+        .unwrap();
+        assert_eq!(c.spec.design, Some(Design::Crossed));
+        for s in 0..100 {
+            let (a, b) = (c.run(2 * s), c.run(2 * s + 1));
+            assert_eq!((a.sample, b.sample), (s, s));
+            assert_eq!((a.variant.as_str(), b.variant.as_str()), ("eso-pd", "pd"));
+            assert_eq!(a.seed, run_seed(7, s));
+            assert_eq!(a.seed, b.seed);
+            assert_eq!(a.parameters, b.parameters);
+            assert_eq!(a.faults, b.faults);
+            assert_eq!(b.scenario.controller.outer_law, OuterLaw::Pd);
+            assert_ne!(a.scenario.controller.outer_law, OuterLaw::Pd);
+        }
+        // Latin hypercube over the 100 sample points: one mass per 1/100 stratum.
+        let mut strata: Vec<usize> = (0..100)
+            .map(|s| ((c.run(2 * s).parameters[0].1 - 0.8) / 0.4 * 100.0) as usize)
+            .collect();
+        strata.sort_unstable();
+        assert_eq!(strata, (0..100).collect::<Vec<_>>());
+        // Runs must pair up.
+        let e = spec(&format!(
+            "name = \"t\"\nseed = 7\nruns = 201\nscenario = \"paper/s3\"\n{TWO_VARIANTS}"
+        ))
+        .unwrap_err();
+        assert_eq!(e.field, "runs");
+        assert!(e.message.contains("multiple of 2"), "{e}");
+        // Without variants there is no design: run i is sample i.
+        let c = spec(BASE).unwrap();
+        assert_eq!((c.spec.design, c.run(9).sample), (None, 9));
     }
 
     #[test]
