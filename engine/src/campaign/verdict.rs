@@ -139,10 +139,10 @@ mod tests {
         assert_eq!(
             r(Failed::Barrier {
                 barrier: 1,
-                min: -3.14159,
+                min: -2.46913,
                 tolerance: 0.0
             }),
-            "h1_min -3.1416 < -0"
+            "h1_min -2.4691 < -0"
         );
         assert_eq!(
             r(Failed::Limit {
