@@ -46,6 +46,7 @@ mod error;
 mod proportion;
 mod quantile;
 pub mod rank_tests;
+pub mod sequential;
 
 pub use campaign_stats::{
     campaign_stats, CampaignStats, CampaignStatsError, GroupStats, RateStats, StatsQuery, BARRIERS,
