@@ -270,11 +270,6 @@ pub const TAIL_COLUMNS: &[Column] = &[
     },
 ];
 
-/// Whether `name` is one of the fixed column names (a parameter may not use it).
-pub fn is_reserved_column(name: &str) -> bool {
-    schema::is_reserved(name)
-}
-
 fn fixed_columns() -> impl Iterator<Item = &'static Column> {
     HEAD_COLUMNS.iter().chain(TAIL_COLUMNS.iter())
 }
@@ -288,7 +283,7 @@ fn parameter_names(rows: &[RunRow]) -> anyhow::Result<Vec<String>> {
     let names: Vec<String> = first.parameters.iter().map(|(n, _)| n.clone()).collect();
     let mut seen = HashSet::new();
     for n in &names {
-        if is_reserved_column(n) {
+        if schema::is_reserved(n) {
             bail!("parameter column {n:?} collides with a fixed column of the same name");
         }
         if n.is_empty() {
@@ -572,7 +567,7 @@ fn layout(schema: &Schema, path: &Path) -> anyhow::Result<Layout> {
     }
     let mut parameters = Vec::new();
     for (idx, field) in schema.fields().iter().enumerate() {
-        if is_reserved_column(field.name()) {
+        if schema::is_reserved(field.name()) {
             continue;
         }
         if field.data_type() != &DataType::Float64 {

@@ -51,6 +51,8 @@ pub enum SpecError {
     Invalid {
         /// What is wrong, naming the field and what is allowed.
         message: String,
+        /// The field's dotted path, when the error is about one field.
+        field: Option<String>,
         /// Where in the text, when known.
         at: Option<Location>,
     },
@@ -76,6 +78,7 @@ pub fn parse_spec(text: &str, format: SpecFormat) -> Result<CampaignSpec, SpecEr
             match e.classify() {
                 serde_json::error::Category::Data => SpecError::Invalid {
                     message: format!("invalid campaign spec: {e}"),
+                    field: None,
                     at: None,
                 },
                 _ => SpecError::Syntax {
@@ -92,8 +95,9 @@ pub fn parse_spec(text: &str, format: SpecFormat) -> Result<CampaignSpec, SpecEr
                 });
             }
             toml::from_str(text).map_err(|e: toml::de::Error| SpecError::Invalid {
-                // toml's message already shows the line, column and text.
+                // The message alone; its line and column come from the span.
                 message: format!("invalid campaign spec: {}", e.message().trim_end()),
+                field: None,
                 at: e.span().map(|s| location_of(text, s.start)),
             })
         }
@@ -131,19 +135,17 @@ impl SpecText {
     /// Adds the line and column of the error's field, for TOML text.
     pub fn locate(&self, e: SpecError) -> SpecError {
         match e {
-            SpecError::Invalid { message, at: None } if self.format == SpecFormat::Toml => {
-                let at = field_of(&message).and_then(|f| locate(&self.text, f));
-                SpecError::Invalid { message, at }
+            SpecError::Invalid {
+                message,
+                field,
+                at: None,
+            } if self.format == SpecFormat::Toml => {
+                let at = field.as_deref().and_then(|f| locate(&self.text, f));
+                SpecError::Invalid { message, field, at }
             }
             other => other,
         }
     }
-}
-
-/// The field a [`ConfigError`]'s message starts with (`field: message`).
-fn field_of(message: &str) -> Option<&str> {
-    let (field, _) = message.split_once(": ")?;
-    (!field.is_empty() && !field.contains(char::is_whitespace)).then_some(field)
 }
 
 /// A validated campaign and where its base scenario came from.
@@ -167,11 +169,13 @@ pub fn resolve(mut spec: CampaignSpec, scenarios: &Path) -> Result<Resolved, Spe
                         "scenario: no scenario named `{name}` (looked for {}); use --campaigns DIR or an inline [scenario] table",
                         path.display()
                     ),
+                    field: Some("scenario".into()),
                     at: None,
                 });
             }
             let scenario = load_scenario(&path).map_err(|e| SpecError::Invalid {
                 message: format!("scenario `{name}`: {e:#}"),
+                field: None,
                 at: None,
             })?;
             (scenario, name.clone())
@@ -189,6 +193,7 @@ pub fn resolve(mut spec: CampaignSpec, scenarios: &Path) -> Result<Resolved, Spe
 fn invalid(e: ConfigError) -> SpecError {
     SpecError::Invalid {
         message: e.to_string(),
+        field: Some(e.field),
         at: None,
     }
 }

@@ -238,7 +238,8 @@ impl CampaignDir {
         Ok(seen)
     }
 
-    /// Run `index`'s recorded row, if a part holds it.
+    /// Run `index`'s recorded row, if a part holds it. The run index column
+    /// alone finds the part; only that part is decoded.
     pub fn row(&self, index: u64) -> anyhow::Result<Option<crate::row::RunRow>> {
         for part in self.parts()? {
             if read_run_indices(&part)?.contains(&index) {

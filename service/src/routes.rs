@@ -28,7 +28,6 @@ use crate::progress::ProgressView;
 use crate::queue::{CancelOutcome, Scheduler};
 use crate::registry::{Entry, Registry, Status};
 use crate::stats::{campaign_stats, is_bad_column, StatsCache, StatsQuery};
-use gauntlet_campaign::parquet_io::{read_part, read_run_indices};
 use gauntlet_campaign::row::RunRow;
 use gauntlet_campaign::rows::{concat_parts, row_json};
 use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
@@ -586,14 +585,9 @@ async fn run(
     let e = app.entry(&id)?;
     check_run(&app, &e, k)?;
     let dir = e.dir.clone();
+    // The run index column alone finds the part; only that part is decoded.
     let row = tokio::task::spawn_blocking(move || -> anyhow::Result<Option<RunRow>> {
-        // The run index column alone finds the part; only that part is decoded.
-        for p in CampaignDir::at(&dir).parts()? {
-            if read_run_indices(&p)?.contains(&k) {
-                return Ok(read_part(&p)?.into_iter().find(|r| r.run_index == k));
-            }
-        }
-        Ok(None)
+        CampaignDir::at(&dir).row(k)
     })
     .await
     .map_err(ApiError::internal)??;

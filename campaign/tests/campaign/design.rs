@@ -2,18 +2,10 @@
 //! directory: what the rows say they flew, and how a `campaign.json` written
 //! before designs existed is read.
 
-use std::sync::atomic::AtomicBool;
-
-use gauntlet_campaign::parquet_io::read_part;
-use gauntlet_campaign::runner::{fly_plan, run_missing, Progress};
-use gauntlet_campaign::spec_file::{open_campaign, parse_spec, resolve, SpecFormat};
-use gauntlet_campaign::store::{CampaignDir, CampaignMeta, CampaignStatus};
+use gauntlet_campaign::spec_file::open_campaign;
 use gauntlet_engine::campaign::spec::Design;
 
-struct Quiet;
-impl Progress for Quiet {
-    fn tick(&self, _: u64, _: u64) {}
-}
+use crate::support;
 
 const SPEC: &str = r#"name = "crossed"
 seed = 11
@@ -39,32 +31,7 @@ outer_law = "pd"
 #[test]
 fn crossed_rows_pair_up_on_their_sample_and_a_legacy_spec_reads_as_cycled() {
     let tmp = tempfile::tempdir().unwrap();
-    let scenarios = tmp.path().join("no-named-scenarios");
-    let resolved = resolve(parse_spec(SPEC, SpecFormat::Toml).unwrap(), &scenarios).unwrap();
-    let campaign = resolved.campaign;
-    assert_eq!(campaign.spec.design, Some(Design::Crossed));
-    let meta = CampaignMeta::fresh(
-        "c".into(),
-        &campaign,
-        "inline".into(),
-        CampaignStatus::Running,
-    );
-    let dir = CampaignDir::create(&tmp.path().join("c"), &meta).unwrap();
-    run_missing(
-        &dir,
-        meta,
-        &campaign,
-        2,
-        &AtomicBool::new(false),
-        &Quiet,
-        &fly_plan,
-    )
-    .unwrap();
-    let mut rows = Vec::new();
-    for p in dir.parts().unwrap() {
-        rows.extend(read_part(&p).unwrap());
-    }
-    rows.sort_by_key(|r| r.run_index);
+    let (dir, rows) = support::fly(SPEC, tmp.path());
     assert_eq!(rows.len(), 6);
     for pair in rows.chunks(2) {
         let (a, b) = (&pair[0], &pair[1]);
@@ -75,6 +42,7 @@ fn crossed_rows_pair_up_on_their_sample_and_a_legacy_spec_reads_as_cycled() {
     }
     // campaign.json says which design it flew.
     let (_, stored, reopened) = open_campaign(dir.root()).unwrap();
+    assert_eq!(reopened.spec.design, Some(Design::Crossed));
     assert_eq!(stored.spec.design, Some(Design::Crossed));
     assert_eq!(reopened.run(3).sample, 1);
 

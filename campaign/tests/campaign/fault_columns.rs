@@ -3,51 +3,13 @@
 //! α1 = 0 from 40 s; α3 = 0 and α6 = 1 − 0.01 (t − 90) from 90 s; α14 = α18
 //! = 0 and α6 = 0.5 from 140 s; α7 = α11 = 0 and α16 = 0.6 from 180 s.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
-
-use gauntlet_campaign::row::RunRow;
-use gauntlet_campaign::runner::{fly_plan, run_missing, Progress};
-use gauntlet_campaign::spec_file::{parse_spec, resolve, SpecFormat};
-use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
 use gauntlet_engine::faults::FaultEvent;
 
-struct Quiet;
-impl Progress for Quiet {
-    fn tick(&self, _: u64, _: u64) {}
-}
+use crate::support;
 
-fn scenarios() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../campaigns")
-}
-
-/// Flies `spec` (TOML) into a fresh directory and returns its rows by run index.
-fn fly(spec: &str, dir: &Path) -> Vec<RunRow> {
-    let resolved = resolve(parse_spec(spec, SpecFormat::Toml).unwrap(), &scenarios()).unwrap();
-    let meta = CampaignMeta::fresh(
-        "t".into(),
-        &resolved.campaign,
-        resolved.scenario_source.clone(),
-        gauntlet_campaign::store::CampaignStatus::Running,
-    );
-    let root = dir.join("c");
-    let d = CampaignDir::create(&root, &meta).unwrap();
-    run_missing(
-        &d,
-        meta,
-        &resolved.campaign,
-        2,
-        &AtomicBool::new(false),
-        &Quiet,
-        &fly_plan,
-    )
-    .unwrap();
-    let mut rows = Vec::new();
-    for part in d.parts().unwrap() {
-        rows.extend(gauntlet_campaign::parquet_io::read_part(&part).unwrap());
-    }
-    rows.sort_by_key(|r| r.run_index);
-    rows
+/// The rows of `spec` flown into `dir`.
+fn fly(spec: &str, dir: &std::path::Path) -> Vec<gauntlet_campaign::row::RunRow> {
+    support::fly(spec, dir).1
 }
 
 const EQ71_ROTORS: [u32; 8] = [1, 3, 6, 7, 11, 14, 16, 18];
