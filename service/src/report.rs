@@ -118,7 +118,8 @@ pub(crate) async fn index(State(app): State<Arc<AppState>>) -> Result<Response, 
 /// The campaigns' list as one small HTML page (no script).
 fn index_page(views: &[Value], live: bool) -> String {
     let mut s = String::with_capacity(2048 + 512 * views.len());
-    s.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    // An inline (empty) icon: without one, browsers ask for /favicon.ico.
+    s.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<link rel=\"icon\" href=\"data:,\">\n");
     if live {
         let _ = writeln!(s, "<meta http-equiv=\"refresh\" content=\"{REFRESH_S}\">");
     }

@@ -4,6 +4,7 @@
 mod support;
 
 mod bench;
+mod browser;
 mod campaign;
 mod compare;
 mod examples;

@@ -215,6 +215,9 @@ fn embedded_summary(html: &str) -> Value {
 }
 
 fn self_contained(html: &str) {
+    // The one link allowed is the inline empty icon (a data: URL, so that
+    // browsers do not ask the network for /favicon.ico).
+    let html = &html.replacen(r#"<link rel="icon" href="data:,"/>"#, "", 1);
     for bad in [
         "http://",
         "https://",

@@ -1,0 +1,404 @@
+//! The served pages in a real browser: `gauntlet serve` (with a token) on
+//! a free loopback port flies the README's smoke campaign, then
+//! `scripts/browser-check.py` loads `/` and the campaign's report in
+//! headless Chromium (Debian's `chromium`, driven by Playwright for Python,
+//! `GAUNTLET_PYTHON` as `scripts/test` sets it). It fails on any console
+//! error, uncaught exception or failed load, on a plot's SVG of zero size,
+//! and on a plot whose drawn series are not those this test expects from
+//! the campaign's data: its spec (the dispersions), its Parquet (runs,
+//! successes, fault counts) and `/stats` (the metrics). It saves a
+//! screenshot of each page under the test's output directory and prints
+//! where. A missing Chromium or Playwright fails the test; it never skips.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use serde_json::{json, Value};
+
+use crate::support::{batches, repo, temp_dir, trues, wait_for, wait_until};
+
+const TOKEN: &str = "browser-test-token";
+
+/// `gauntlet serve --token` on a free loopback port, killed on drop.
+struct Server {
+    child: Child,
+    base: String,
+}
+
+impl Server {
+    fn start(data: &Path) -> Self {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+            .args([
+                "serve",
+                "--addr",
+                &format!("127.0.0.1:{port}"),
+                "--threads",
+                "2",
+                "--token",
+                TOKEN,
+            ])
+            .arg("--data")
+            .arg(data)
+            .arg("--campaigns")
+            .arg(repo().join("campaigns"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("gauntlet serve starts");
+        let mut s = Self {
+            child,
+            base: format!("http://127.0.0.1:{port}"),
+        };
+        wait_until(Duration::from_secs(30), "the server's /healthz", || {
+            if let Some(status) = s.child.try_wait().unwrap() {
+                panic!("gauntlet serve exited ({status}) before answering /healthz");
+            }
+            s.get("/healthz").0 == 200
+        });
+        s
+    }
+
+    fn agent() -> ureq::Agent {
+        ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .build()
+            .into()
+    }
+
+    fn get(&self, path: &str) -> (u16, Vec<u8>) {
+        let request = Self::agent()
+            .get(&format!("{}{path}", self.base))
+            .header("authorization", &format!("Bearer {TOKEN}"));
+        match request.call() {
+            Ok(mut r) => (
+                r.status().as_u16(),
+                r.body_mut()
+                    .with_config()
+                    .limit(1 << 30)
+                    .read_to_vec()
+                    .unwrap(),
+            ),
+            Err(_) => (0, Vec::new()), // not listening (yet)
+        }
+    }
+
+    fn json(&self, path: &str) -> Value {
+        let (status, body) = self.get(path);
+        assert_eq!(
+            status,
+            200,
+            "GET {path}: {}",
+            String::from_utf8_lossy(&body)
+        );
+        serde_json::from_slice(&body).unwrap()
+    }
+
+    fn submit(&self, toml: &str) -> String {
+        let mut r = Self::agent()
+            .post(&format!("{}/v1/campaigns", self.base))
+            .header("authorization", &format!("Bearer {TOKEN}"))
+            .header("content-type", "application/toml")
+            .send(toml)
+            .unwrap();
+        let body = r.body_mut().read_to_string().unwrap();
+        assert_eq!(r.status().as_u16(), 202, "{body}");
+        let v: Value = serde_json::from_str(&body).unwrap();
+        v["id"].as_str().unwrap().to_string()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The CI's Python (`GAUNTLET_PYTHON`, else `python3`), which must import
+/// Playwright; otherwise the test fails saying how to get one.
+fn python() -> String {
+    let python = std::env::var("GAUNTLET_PYTHON").unwrap_or_else(|_| "python3".into());
+    let probe = Command::new(&python)
+        .args(["-c", "import playwright.sync_api"])
+        .output();
+    match probe {
+        Ok(o) if o.status.success() => python,
+        _ => panic!(
+            "{python} cannot import playwright: run the tests with scripts/test (its venv has \
+             playwright), or `pip install playwright` into the Python GAUNTLET_PYTHON names \
+             (no `playwright install`: the test drives Debian's chromium)"
+        ),
+    }
+}
+
+/// Chromium: `GAUNTLET_CHROMIUM`, else `chromium` on the PATH; otherwise
+/// the test fails saying how to install it.
+fn chromium() -> PathBuf {
+    if let Some(p) = std::env::var_os("GAUNTLET_CHROMIUM") {
+        let p = PathBuf::from(p);
+        assert!(
+            p.is_file(),
+            "GAUNTLET_CHROMIUM is {}, which is not a file",
+            p.display()
+        );
+        return p;
+    }
+    std::env::var_os("PATH")
+        .iter()
+        .flat_map(std::env::split_paths)
+        .map(|d| d.join("chromium"))
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| {
+            panic!(
+                "no chromium on the PATH: `apt-get install chromium` (Debian's package; .ci/run \
+                 installs it when missing), or set GAUNTLET_CHROMIUM to a Chromium binary"
+            )
+        })
+}
+
+/// The drawn-series count of every plot the report should have, by plot
+/// kind in page order, as the campaign's data decides them (the report's
+/// rules in the README's "Reports" section):
+/// - by fault count: one plot, its one series;
+/// - by variant: only with more than one variant;
+/// - by dispersion: one plot per dispersed parameter of the spec;
+/// - ECDFs: one per main metric with a value (the summary's metrics less
+///   the wall time), one series (all runs);
+/// - the scatter, with two or more dispersions: successes and failures,
+///   each drawn only if there is such a run;
+/// - rotor maps: one rotor faulted (a run with `fault_count` 1: one series,
+///   the rotors), two (`fault_count` 2: chords and rotors);
+/// - no time series (the served report re-flies nothing).
+fn expected_series(
+    dispersions: usize,
+    variants: usize,
+    metrics: &[String],
+    runs: usize,
+    successes: usize,
+    fault_counts: &BTreeSet<u32>,
+) -> Value {
+    let mut e = BTreeMap::new();
+    e.insert("by-fault-count", vec![1]);
+    if variants > 1 {
+        e.insert("by-variant", vec![1]);
+    }
+    if dispersions > 0 {
+        e.insert("by-dispersion", vec![1; dispersions]);
+    }
+    if !metrics.is_empty() {
+        e.insert("ecdf", vec![1; metrics.len()]);
+    }
+    if dispersions >= 2 {
+        let drawn = usize::from(successes > 0) + usize::from(runs > successes);
+        e.insert("dispersion-scatter", vec![drawn]);
+    }
+    if fault_counts.contains(&1) {
+        e.insert("rotor-single", vec![1]);
+    }
+    if fault_counts.contains(&2) {
+        e.insert("rotor-pairs", vec![2]);
+    }
+    json!(e)
+}
+
+/// The plots of one kind in a page's summary.
+fn plots<'a>(page: &'a Value, kind: &'a str) -> impl Iterator<Item = &'a Value> {
+    page["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(move |f| f["kind"] == kind)
+}
+
+/// How many `tag` elements a plot's series `k` draws.
+fn marks(plot: &Value, k: usize, tag: &str) -> u64 {
+    plot["series"][k]["marks"][tag].as_u64().unwrap_or(0)
+}
+
+#[test]
+fn the_campaign_list_and_the_report_render_in_headless_chromium() {
+    // Checked first, so a machine without them fails in a second, not
+    // after the campaign.
+    let python = python();
+    let chromium = chromium();
+    let script = repo().join("scripts/browser-check.py");
+
+    let data = temp_dir("browser");
+    let server = Server::start(data.path());
+    let smoke = std::fs::read_to_string(repo().join("campaigns/smoke.toml")).unwrap();
+    let id = server.submit(&smoke);
+    let status = wait_for(
+        Duration::from_secs(600),
+        &format!("{id} to complete"),
+        || {
+            let v = server.json(&format!("/v1/campaigns/{id}"));
+            if v["status"] == "completed" {
+                Ok(v)
+            } else {
+                Err(v)
+            }
+        },
+    );
+
+    // What the report should draw, from the campaign's own data.
+    let spec = &status["spec"];
+    let dispersions = spec["dispersions"]
+        .as_object()
+        .unwrap()
+        .values()
+        .filter(|d| !d.is_null())
+        .count();
+    let variants = spec["variants"].as_array().map_or(0, Vec::len);
+    let (code, pq) = server.get(&format!("/v1/campaigns/{id}/results.parquet"));
+    assert_eq!(code, 200);
+    let b = batches(pq);
+    let runs: usize = b.iter().map(|b| b.num_rows()).sum();
+    let successes = trues(&b, "success");
+    let fault_counts: BTreeSet<u32> = b
+        .iter()
+        .flat_map(|b| {
+            use arrow_array::cast::AsArray;
+            b.column_by_name("fault_count")
+                .unwrap()
+                .as_primitive::<arrow_array::types::UInt32Type>()
+                .values()
+                .to_vec()
+        })
+        .collect();
+    let stats = server.json(&format!("/v1/campaigns/{id}/stats"));
+    let metrics: Vec<String> = stats["all"]["metrics"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(m, v)| *m != "wall_time_ms" && v["count"].as_u64() > Some(0))
+        .map(|(m, _)| m.clone())
+        .collect();
+    assert_eq!(runs, 24);
+    assert_eq!(dispersions, 6, "smoke.toml disperses six parameters");
+    let expect = expected_series(
+        dispersions,
+        variants,
+        &metrics,
+        runs,
+        successes,
+        &fault_counts,
+    );
+
+    // The screenshots stay after the test, in cargo's directory for
+    // integration tests' files (target/<profile>/../tmp), emptied first.
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("browser-check");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let index_url = format!("{}/", server.base);
+    let report_url = format!("{}/v1/campaigns/{id}/report", server.base);
+    let run = Command::new(&python)
+        .arg(&script)
+        .args([&index_url, &report_url])
+        .arg("--out")
+        .arg(&out)
+        .args(["--token", TOKEN])
+        .args(["--expect-series", &expect.to_string()])
+        .arg("--chromium")
+        .arg(&chromium)
+        .output()
+        .expect("the browser check runs");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    println!(
+        "browser check output (screenshots, summary.json): {}",
+        out.display()
+    );
+    assert!(
+        run.status.success(),
+        "{} {} failed ({}); screenshots in {}:\n{stderr}\n{stdout}",
+        python,
+        script.display(),
+        run.status,
+        out.display()
+    );
+    let summary: Value = serde_json::from_str(&stdout)
+        .unwrap_or_else(|e| panic!("the check's stdout is not JSON ({e}): {stdout}"));
+    assert_eq!(summary["ok"], true, "{summary}");
+    let pages = summary["pages"].as_array().unwrap();
+    assert_eq!(pages.len(), 2, "{summary}");
+    for page in pages {
+        assert_eq!(page["status"], 200, "{page}");
+        assert_eq!(page["console_errors"], json!([]), "{page}");
+        let shot = PathBuf::from(page["screenshot"].as_str().unwrap());
+        let png = std::fs::read(&shot).unwrap();
+        assert!(
+            png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 1000,
+            "{} is not a PNG screenshot",
+            shot.display()
+        );
+        println!("screenshot of {}: {}", page["url"], shot.display());
+    }
+
+    // `/`: the campaign's row links its report; no plot.
+    let index = &pages[0];
+    assert_eq!(index["title"], "Gauntlet campaigns");
+    let report_link = format!("/v1/campaigns/{id}/report");
+    assert!(
+        index["links"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|l| l == report_link.as_str()),
+        "{index}"
+    );
+    assert_eq!(index["figures"], json!([]));
+
+    // The report: every plot the data calls for (the script held the
+    // drawn series to `expect`), and the marks of those whose number
+    // follows from the data.
+    let report = &pages[1];
+    assert_eq!(
+        report["title"],
+        format!("Gauntlet report: campaign {id}").as_str()
+    );
+    let figures = report["figures"].as_array().unwrap();
+    let planned: usize = expect
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_array().unwrap().len())
+        .sum();
+    assert_eq!(figures.len(), planned, "{report}");
+    for f in figures {
+        assert!(f["svg"]["width"].as_f64() > Some(0.0), "{f}");
+        assert!(f["svg"]["height"].as_f64() > Some(0.0), "{f}");
+    }
+    // By fault count: one dot (and its interval bar) per fault count flown.
+    let by_faults: Vec<&Value> = plots(report, "by-fault-count").collect();
+    assert_eq!(
+        marks(by_faults[0], 0, "circle"),
+        fault_counts.len() as u64,
+        "{:?}",
+        by_faults[0]
+    );
+    // By dispersion: one dot per quantile bin, B = clamp(⌊n/30⌋, 2, 10)
+    // (the smoke campaign's values are continuous: no tied edges merge).
+    let bins = (runs / 30).clamp(2, 10) as u64;
+    for f in plots(report, "by-dispersion") {
+        assert_eq!(marks(f, 0, "circle"), bins, "{f}");
+    }
+    // ECDFs: one line each, of exactly the metrics /stats has values of.
+    let mut titles = BTreeSet::new();
+    for f in plots(report, "ecdf") {
+        assert_eq!(marks(f, 0, "polyline"), 1, "{f}");
+        titles.insert(f["title"].as_str().unwrap().to_string());
+    }
+    let want: BTreeSet<String> = metrics.iter().map(|m| format!("ECDF of {m}")).collect();
+    assert_eq!(titles, want);
+    // The scatter: one circle per run, successes then failures.
+    let scatter: Vec<&Value> = plots(report, "dispersion-scatter").collect();
+    assert_eq!(marks(scatter[0], 0, "circle"), successes as u64);
+    assert_eq!(marks(scatter[0], 1, "circle"), (runs - successes) as u64);
+}
