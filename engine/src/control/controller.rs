@@ -335,6 +335,16 @@ impl Controller for PaperController<'_> {
                     - u_hat_z;
                 let d_h = self.outer.disturbance_estimate();
                 let max_tilt = c.outer.max_tilt_deg.to_radians();
+                let bounds = AccelerationBounds::from_rotors(
+                    self.fdd.alpha_hat(),
+                    &self.u_min,
+                    &self.u_max,
+                    d.nominal.mass_kg,
+                    g_n,
+                    r.acceleration.z,
+                    max_tilt,
+                    meas.euler_rad.x.cos() * meas.euler_rad.y.cos(),
+                );
                 let step = f.filter(&OuterSafetyInputs {
                     position_ned: meas.position_ned_m,
                     velocity_ned: meas.velocity_ned_m_s,
@@ -344,15 +354,7 @@ impl Controller for PaperController<'_> {
                     gravity_m_s2: g_n,
                     uncertainty_ned: Vector3::new(d_h.x, d_h.y, u_hat_z),
                     accel_nominal_ned: Vector3::new(self.outer.u_xy.x, self.outer.u_xy.y, a_z_nom),
-                    bounds: AccelerationBounds::from_rotors(
-                        self.fdd.alpha_hat(),
-                        &self.u_min,
-                        &self.u_max,
-                        d.nominal.mass_kg,
-                        g_n,
-                        r.acceleration.z,
-                        max_tilt,
-                    ),
+                    bounds,
                 });
                 if step.outcome.modified() {
                     u_xy_applied = step.accel_ned.xy();
@@ -437,9 +439,25 @@ impl Controller for PaperController<'_> {
         if delta_a_z != 0.0 {
             // z̈ = g + B₄₄ F_T + Û_z (eq. 25b): the outer filter's Δa_z is
             // ΔF_T = Δa_z / B₄₄ at the attitude the inner loop used.
+            // It may raise the collective only up to κ Σ α̂ⱼ u_max,j: beyond
+            // that the allocation saturates and the attitude torques are
+            // lost with it (outer_safety.rs, AccelerationBounds::from_rotors).
             let b44 = self.inner.input_matrix()[(3, 0)];
             if b44 != 0.0 {
-                v_alloc[0] += delta_a_z / b44;
+                let raised = v_alloc[0] + delta_a_z / b44;
+                let cap = crate::control::outer_safety::THRUST_HEADROOM
+                    * self
+                        .fdd
+                        .alpha_hat()
+                        .iter()
+                        .zip(&self.u_max)
+                        .map(|(a, hi)| a.max(0.0) * hi)
+                        .sum::<f64>();
+                v_alloc[0] = if raised > v_alloc[0] {
+                    raised.min(v_alloc[0].max(cap))
+                } else {
+                    raised
+                };
             }
         }
         v_alloc[0] = v_alloc[0].max(0.0);

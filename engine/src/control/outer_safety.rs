@@ -63,10 +63,13 @@
 //!   atan(‖u‖/(g − z̈_d)) and both |φ_d| and |θ_d| are at most that tilt. A
 //!   larger lateral command would be cut by the saturation, so the filter
 //!   would believe in an acceleration the vehicle is never asked for.
-//! * **Thrust.** T_cap = κ Σⱼ α̂ⱼ u_max,j with κ = [`THRUST_HEADROOM`]: the
-//!   effective thrust the (estimated) rotors can give, less a share kept for
-//!   the attitude torques (at full collective no rotor has room for a
-//!   moment). T_min = Σⱼ α̂ⱼ u_min,j. Both change with the FDD's α̂, so a
+//! * **Thrust.** T_cap = κ Σⱼ α̂ⱼ u_max,j · cos φ cos θ with
+//!   κ = [`THRUST_HEADROOM`]: the effective thrust the (estimated) rotors
+//!   can give, less a share kept for the attitude torques (at full
+//!   collective no rotor has room for a moment), times the vertical share
+//!   of the current thrust axis ([`AccelerationBounds::from_rotors`]); the
+//!   controller also never lets the filter raise the collective above
+//!   κ Σⱼ α̂ⱼ u_max,j. T_min = Σⱼ α̂ⱼ u_min,j. Both change with the FDD's α̂, so a
 //!   failed rotor shrinks what the filter may ask for instead of leaving the
 //!   QP to ask for thrust that is not there.
 //! * **Relaxation, never silent.** The slack σᵢ of each barrier row makes
@@ -243,8 +246,21 @@ impl AccelerationBounds {
         Vector3::new(xy.x, xy.y, gravity_m_s2 - w)
     }
 
-    /// The bounds of the module doc: κ Σ α̂ⱼ u_max,j / m,
+    /// The bounds of the module doc: κ Σ α̂ⱼ u_max,j · cos φ cos θ / m,
     /// Σ α̂ⱼ u_min,j / m, and tan θ_max · max(g − z̈_d, g/2).
+    ///
+    /// `thrust_axis_down` is cos φ cos θ of the measured attitude (−r₃·e_z,
+    /// the thrust axis' vertical share): z̈ = g + B₄₄F_T + U_z with
+    /// B₄₄ = −cos φ cos θ / m (eq. 25b), so at the current attitude the
+    /// collective lifts by at most T_cap cos φ cos θ. Scaling the whole
+    /// cone by it (conservative for the horizontal part, which eq. 69 only
+    /// reaches after the attitude loop has turned the vehicle) keeps the
+    /// filter from asking for vertical acceleration that the inner loop
+    /// could only turn into a collective beyond the rotors' capacity: such a
+    /// collective saturates the allocation, takes the attitude torques with
+    /// it and, on the safety-gust campaign, tipped vehicles past 90° (see
+    /// docs/validation.md).
+    #[allow(clippy::too_many_arguments)]
     pub fn from_rotors(
         alpha_hat: &[f64],
         u_min: &[f64],
@@ -253,6 +269,7 @@ impl AccelerationBounds {
         gravity_m_s2: f64,
         ref_accel_down_m_s2: f64,
         max_tilt_rad: f64,
+        thrust_axis_down: f64,
     ) -> Self {
         let mut cap = 0.0;
         let mut floor = 0.0;
@@ -262,7 +279,8 @@ impl AccelerationBounds {
             floor += a * lo;
         }
         Self {
-            max_thrust_accel_m_s2: THRUST_HEADROOM * cap / mass_kg,
+            max_thrust_accel_m_s2: THRUST_HEADROOM * cap * thrust_axis_down.clamp(0.0, 1.0)
+                / mass_kg,
             min_thrust_accel_m_s2: floor / mass_kg,
             max_horizontal_accel_m_s2: max_tilt_rad.tan()
                 * eq69_vertical(gravity_m_s2, ref_accel_down_m_s2),
@@ -1488,8 +1506,16 @@ mod tests {
     #[test]
     fn the_tilt_bound_is_where_eq69_saturates() {
         let tilt = 30f64.to_radians();
-        let b =
-            AccelerationBounds::from_rotors(&[1.0; 4], &[0.0; 4], &[100.0; 4], 40.0, G, 0.5, tilt);
+        let b = AccelerationBounds::from_rotors(
+            &[1.0; 4],
+            &[0.0; 4],
+            &[100.0; 4],
+            40.0,
+            G,
+            0.5,
+            tilt,
+            1.0,
+        );
         assert!((b.max_thrust_accel_m_s2 - THRUST_HEADROOM * 10.0).abs() < 1e-12);
         let h = b.max_horizontal_accel_m_s2;
         assert!((h - tilt.tan() * (G - 0.5)).abs() < 1e-12);
