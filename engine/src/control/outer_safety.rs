@@ -82,9 +82,21 @@
 //!   minimised. All rows weigh the same: weighting the position barriers
 //!   (h1, h2) 10× the rates was tried on the §4.5 experiment and only
 //!   traded a descent-rate violation for nothing (seed 1: h1 < 0 for 7.53 s
-//!   instead of 7.51 s, h4 down to −0.49 m/s instead of ≥ 0). Each row's shortfall at the returned a, the rows that no
-//!   a within the bounds meets even alone ([`OuterFilterStep::unmeetable`],
-//!   decided exactly, [`min_over_bounds`]) and the unmet ones are reported.
+//!   instead of 7.51 s, h4 down to −0.49 m/s instead of ≥ 0). Each row's
+//!   shortfall at the returned a, the rows that no a within the bounds
+//!   meets even alone ([`OuterFilterStep::unmeetable`], decided exactly,
+//!   [`min_over_bounds`]) and the unmet ones are reported.
+//! * **An unmeetable row is released.** A row that no admissible a meets
+//!   even alone is left out of the QP for the step (reported unmeetable and
+//!   unmet with its shortfall, never hidden); the others are enforced. The
+//!   first version pushed such a row as far as the bounds allowed (the least
+//!   shortfall): full tilt toward a corridor already lost, all thrust
+//!   against an updraft. On the safety-gust campaign that lost 6.8 % of the
+//!   flights against 1.2 % without a filter — the commands swung at full
+//!   tilt faster than the attitude loop could follow, in gusts and with
+//!   faults — and released, the loss rate is that of no filter
+//!   (docs/validation.md). Rows each meetable alone but not together are
+//!   still relaxed by the exact penalty above.
 //! * **No solve when not needed.** If a_nom satisfies every barrier row,
 //!   and so does what the vehicle's saturations make of it
 //!   ([`AccelerationBounds::saturate`]: thrust clamped to the rotors', the
@@ -757,7 +769,10 @@ impl OuterSafetyFilter {
         for i in 0..nb {
             let n = con.normal[i];
             let norm = n.norm();
-            let (unit, r) = if norm > 1e-12 {
+            let (unit, r) = if unmeetable[i] {
+                // Released (module doc): 0 ≤ cap, always met, σᵢ = 0.
+                (Vector3::zeros(), cap)
+            } else if norm > 1e-12 {
                 (n / norm, (con.slack(i, &a_nom) / norm).min(cap))
             } else {
                 // A zero row: 0 ≤ r, met (r ≥ 0) or met only by its slack.
@@ -1220,9 +1235,9 @@ mod tests {
 
     /// Descending at 5 m/s (h4 = −1.5 m/s) with thrust for only 12 m/s²:
     /// (63d) needs g − a_z ≥ 14.7 m/s², which no a within the bounds gives.
-    /// The filter does not give up: it flies the most thrust it has, straight
-    /// up (a = (0, 0, g − 12)), meets the other rows, reports h4 as unmeetable
-    /// and unmet with its shortfall.
+    /// The row is released (module doc): the filter keeps the other rows,
+    /// which a_nom meets, so it flies a_nom, and reports h4 as unmeetable
+    /// and unmet with its shortfall at a_nom.
     #[test]
     fn relaxes_with_a_reported_shortfall_when_thrust_is_short() {
         let cfg = vertical_cfg();
@@ -1253,11 +1268,14 @@ mod tests {
         assert!(step.unmet.descent_rate);
         assert!(!step.unmet.ceiling && !step.unmet.climb_rate && !step.unmet.corridor);
         let a = step.accel_ned;
-        assert!(a.xy().norm() < 0.02, "all thrust goes up: {a}");
-        assert!((a.z - (G - 12.0)).abs() < 1e-3, "a_z = {}", a.z);
-        let want = (G - 12.0) - need;
         assert!(
-            (step.shortfall[DESCENT_RATE] - want).abs() < 1e-3,
+            (a - inp.accel_nominal_ned).norm() < 1e-6,
+            "a_nom flown: {a}"
+        );
+        // The shortfall reported is h4's at a_nom: a_z − need.
+        let want = inp.accel_nominal_ned.z - need;
+        assert!(
+            (step.shortfall[DESCENT_RATE] - want).abs() < 1e-6,
             "shortfall {} vs {want}",
             step.shortfall[DESCENT_RATE]
         );
@@ -1267,8 +1285,8 @@ mod tests {
     }
 
     /// The corridor needs more lateral acceleration than eq. 69 can command
-    /// (tilt bound 1 m/s²): the filter commands the full 1 m/s² inward,
-    /// reports h1 as unmeetable and unmet, and keeps the vertical rows.
+    /// (tilt bound 1 m/s²): the row is released, h1 is reported unmeetable
+    /// and unmet, and the vertical rows (met by a_nom) are kept: a_nom flies.
     #[test]
     fn the_tilt_bound_limits_the_corridor_correction_and_it_is_reported() {
         let cfg = SafetyConfig::default();
@@ -1294,9 +1312,13 @@ mod tests {
         assert!(step.unmeetable.corridor && step.unmet.corridor);
         assert!(!step.unmet.ceiling && !step.unmet.descent_rate && !step.unmet.climb_rate);
         let a = step.accel_ned;
-        assert!((a.x + 1.0).abs() < 1e-3, "full authority inward: {a}");
-        assert!(a.y.abs() < 1e-3);
-        assert!(a.xy().norm() <= 1.0 + 1e-7);
+        assert!(
+            (a - inp.accel_nominal_ned).norm() < 1e-6,
+            "a_nom flown: {a}"
+        );
+        let con = outer_constraints(&cfg, &inp);
+        let short = -con.slack(CORRIDOR, &a);
+        assert!(short > 0.0 && (step.shortfall[CORRIDOR] - short).abs() < 1e-9);
     }
 
     /// Bounds binding (random small tilt and thrust): the answer is within the
