@@ -12,10 +12,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-/// `<path>.partial`: where [`write_with`] assembles `path`.
+/// `<path>.<pid>.partial`: where [`write_with`] assembles `path`. The
+/// process id keeps two writers of the same path (a campaign shard racing
+/// its own resubmission, [`crate::shard`]) out of each other's temporary
+/// file: each renames its own whole file, the last rename wins.
 pub fn partial_path(path: &Path) -> PathBuf {
     let mut s: OsString = path.as_os_str().to_owned();
-    s.push(".partial");
+    s.push(format!(".{}.partial", std::process::id()));
     PathBuf::from(s)
 }
 
@@ -58,7 +61,7 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 }
 
 /// Syncs `path`'s directory, so a rename into it is durable.
-fn sync_parent(path: &Path) -> anyhow::Result<()> {
+pub(crate) fn sync_parent(path: &Path) -> anyhow::Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

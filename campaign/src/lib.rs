@@ -21,6 +21,7 @@ pub mod row;
 pub mod rows;
 pub mod runner;
 pub mod scenario_file;
+pub mod shard;
 pub mod spec_file;
 pub mod stopping;
 pub mod store;

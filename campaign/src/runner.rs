@@ -397,6 +397,7 @@ mod tests {
                 failed: 0,
             },
             stop: None,
+            shards: None,
         };
         let dir = CampaignDir::create(&root, &meta).unwrap();
         let fly = |plan: &RunPlan| -> Result<FlightReport, String> {
@@ -460,6 +461,7 @@ mod tests {
                 failed: 0,
             },
             stop: None,
+            shards: None,
         };
         let dir = CampaignDir::create(&root, &meta).unwrap();
         (root, dir, meta, campaign)

@@ -98,6 +98,10 @@ pub struct CampaignMeta {
     /// `[stop]`, and in directories written before stopping rules existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop: Option<StopRecord>,
+    /// When flown as shards ([`crate::shard`]): their count and the
+    /// resolved spec's hash, which every shard checks. Absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shards: Option<crate::shard::ShardLayout>,
 }
 
 impl CampaignMeta {
@@ -124,6 +128,7 @@ impl CampaignMeta {
                 failed: 0,
             },
             stop: Tracker::for_campaign(campaign).map(|t| t.record()),
+            shards: None,
         }
     }
 }
@@ -225,7 +230,10 @@ impl CampaignDir {
         for e in std::fs::read_dir(self.root.join("runs"))? {
             let p = e?.path();
             if crate::atomic::is_partial(&p) {
-                std::fs::remove_file(&p)?;
+                match std::fs::remove_file(&p) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e.into()),
+                    _ => {}
+                }
             }
         }
         Ok(())

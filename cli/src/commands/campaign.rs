@@ -32,6 +32,10 @@ pub enum CampaignCommand {
     Sensitivity(super::sensitivity::SensitivityArgs),
     /// The Parquet columns of a campaign's runs, as a Markdown table.
     Schema,
+    /// Fly one shard k of K of a campaign into a directory the other shards share (Slurm job arrays, Kubernetes Indexed Jobs).
+    Shard(super::shard::ShardArgs),
+    /// Runs recorded and missing, per shard; duplicates; which shards to resubmit.
+    Status(super::shard::StatusArgs),
 }
 
 #[derive(Debug, Args)]
@@ -101,6 +105,8 @@ pub fn run(cmd: CampaignCommand) -> anyhow::Result<()> {
         CampaignCommand::Replay(a) => replay(a),
         CampaignCommand::Summary(a) => summary(a),
         CampaignCommand::Sensitivity(a) => super::sensitivity::run(a),
+        CampaignCommand::Shard(a) => super::shard::shard(a),
+        CampaignCommand::Status(a) => super::shard::status(a),
         CampaignCommand::Schema => {
             print!("{}", gauntlet_engine::campaign::schema::markdown_table());
             Ok(())
@@ -108,7 +114,7 @@ pub fn run(cmd: CampaignCommand) -> anyhow::Result<()> {
     }
 }
 
-fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
+pub(super) fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
     match requested {
         Some(0) => bail!("--threads must be at least 1"),
         Some(n) => Ok(n),
@@ -117,14 +123,21 @@ fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
 }
 
 /// A progress bar on a terminal, plain lines otherwise.
-struct Reporter {
+pub(super) struct Reporter {
     bar: Option<indicatif::ProgressBar>,
     total: u64,
     started: std::time::Instant,
 }
 
 impl Reporter {
-    fn new(total: u64, done: u64) -> Self {
+    /// Ends the progress bar (plain lines need no end).
+    pub(super) fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish();
+        }
+    }
+
+    pub(super) fn new(total: u64, done: u64) -> Self {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::new(total);
             bar.set_style(
@@ -164,7 +177,7 @@ impl Progress for Reporter {
     }
 }
 
-fn cancel_flag() -> Arc<AtomicBool> {
+pub(super) fn cancel_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
     // Ctrl-C: stop starting runs, write what has finished, leave the rest to `resume`.
@@ -229,6 +242,13 @@ fn resume(a: ResumeArgs) -> anyhow::Result<()> {
     let (dir, meta, campaign) = open_campaign(&a.dir)?;
     if meta.status == CampaignStatus::Completed {
         // A finished campaign directory is never modified.
+        return finish(&dir, &meta, a.json);
+    }
+    if meta.shards.is_some() {
+        // Flown as shards: fill every shard's missing blocks under the
+        // shards' own part names, then report what the directory holds.
+        super::shard::resume_sharded(&dir, &meta, &campaign, n)?;
+        let (dir, meta, _) = open_campaign(&a.dir)?;
         return finish(&dir, &meta, a.json);
     }
     let meta = fly_missing(&dir, meta, &campaign, n)?;

@@ -8,3 +8,4 @@ pub mod plant;
 pub mod report;
 pub mod sensitivity;
 pub mod serve;
+pub mod shard;

@@ -13,4 +13,5 @@ mod plant;
 mod report;
 mod sensitivity;
 mod serve;
+mod shard;
 mod summary;

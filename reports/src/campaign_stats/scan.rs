@@ -46,11 +46,31 @@ pub(crate) fn read(parts: &[PathBuf], columns: &[String]) -> Result<DataFrame, C
 }
 
 fn read_unguarded(parts: &[PathBuf], columns: &[String]) -> Result<DataFrame, CampaignStatsError> {
-    scan(parts)?
-        .select(columns.iter().map(|c| col(c.as_str())).collect::<Vec<_>>())
-        .collect()
-        .map_err(|e| polars_error(parts, &e))
+    let lf = scan(parts)?;
+    // Rows in run-index order, whatever the parts: sums (means) then come
+    // out bit for bit the same however the runs were split into parts
+    // (one local writer, or K shards of a batch scheduler).
+    let has_run_index = lf
+        .clone()
+        .collect_schema()
+        .map_err(|e| polars_error(parts, &e))?
+        .contains(RUN_INDEX);
+    let mut exprs: Vec<Expr> = columns.iter().map(|c| col(c.as_str())).collect();
+    let lf = if has_run_index {
+        if !columns.iter().any(|c| c == RUN_INDEX) {
+            exprs.push(col(RUN_INDEX));
+        }
+        lf.select(exprs)
+            .sort([RUN_INDEX], SortMultipleOptions::default())
+            .select(columns.iter().map(|c| col(c.as_str())).collect::<Vec<_>>())
+    } else {
+        lf.select(exprs)
+    };
+    lf.collect().map_err(|e| polars_error(parts, &e))
 }
+
+/// The run index column of a campaign's parts.
+const RUN_INDEX: &str = "run_index";
 
 /// Runs `f`, turning a panic into an error. Polars' Parquet decoders are not
 /// promised panic-free on corrupt input, and the HTTP server calls this on
