@@ -6,7 +6,7 @@
 mod commands;
 
 use clap::{Parser, Subcommand};
-use commands::{bench, campaign, compare, fly, plant, report, serve};
+use commands::{bench, campaign, compare, fly, plant, report, serve, slurm};
 
 /// Puts a fault-tolerant air-taxi flight control system through randomized flights.
 #[derive(Debug, Parser)]
@@ -37,6 +37,9 @@ enum Command {
     Serve(serve::ServeArgs),
     /// Fly every experiment of the paper and print Tables 2–4 and the safety experiment beside the paper's numbers.
     Paper(fly::PaperArgs),
+    /// A campaign as a Slurm job array: submit, resubmit the missing shards.
+    #[command(subcommand)]
+    Slurm(slurm::SlurmCommand),
 }
 
 fn main() -> std::process::ExitCode {
@@ -50,6 +53,7 @@ fn main() -> std::process::ExitCode {
         Command::Report(a) => report::run(a).map(|()| std::process::ExitCode::SUCCESS),
         Command::Paper(a) => fly::paper(a).map(|()| std::process::ExitCode::SUCCESS),
         Command::Serve(a) => serve::run(a).map(|()| std::process::ExitCode::SUCCESS),
+        Command::Slurm(cmd) => slurm::run(cmd).map(|()| std::process::ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,

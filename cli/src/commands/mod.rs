@@ -9,3 +9,4 @@ pub mod report;
 pub mod sensitivity;
 pub mod serve;
 pub mod shard;
+pub mod slurm;

@@ -14,4 +14,5 @@ mod report;
 mod sensitivity;
 mod serve;
 mod shard;
+mod slurm;
 mod summary;

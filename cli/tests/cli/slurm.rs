@@ -1,0 +1,218 @@
+//! `gauntlet slurm` on a real single-node Slurm cluster (issue #17 item 5):
+//! the smoke campaign submitted as an array of four tasks, one task killed
+//! mid-run with `scancel`, `campaign status` naming it, `slurm resubmit`
+//! flying it again, and the result: 24 distinct runs, none twice, and the
+//! summary of a local `campaign run`. The cluster is `scripts/slurm-local.sh`
+//! (munge, slurmctld, slurmd as root; .ci/run installs slurm-wlm and
+//! munge); if it cannot be started the test fails, it is never skipped.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use serde_json::Value;
+
+use crate::support::{gauntlet_ok, repo, stdout_json, temp_dir, wait_for};
+
+/// The cluster's config, after making sure it runs.
+fn cluster() -> String {
+    let out = Command::new(repo().join("scripts/slurm-local.sh"))
+        .args(["start", "8"])
+        .output()
+        .expect("scripts/slurm-local.sh runs");
+    assert!(
+        out.status.success(),
+        "the single-node Slurm cluster did not start (scripts/slurm-local.sh start; it needs \
+         root and Debian's slurm-wlm and munge, which .ci/run installs): {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dir = std::env::var("GAUNTLET_SLURM_DIR").unwrap_or_else(|_| "/tmp/gauntlet-slurm".into());
+    format!("{dir}/slurm.conf")
+}
+
+fn slurm(conf: &str, tool: &str, args: &[&str]) -> String {
+    let out = Command::new(tool)
+        .args(args)
+        .env("SLURM_CONF", conf)
+        .output()
+        .unwrap_or_else(|e| panic!("{tool} runs: {e}"));
+    assert!(
+        out.status.success(),
+        "{tool} {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// `gauntlet` with SLURM_CONF set, from the repository root.
+fn gauntlet_slurm(conf: &str, args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+        .current_dir(repo())
+        .args(args)
+        .env("SLURM_CONF", conf)
+        .output()
+        .expect("gauntlet runs");
+    assert!(
+        out.status.success(),
+        "gauntlet {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The job id in "submitted job 12: ...".
+fn job_id(printed: &str) -> String {
+    printed
+        .split_whitespace()
+        .nth(2)
+        .map(|s| s.trim_end_matches(':').to_string())
+        .unwrap_or_else(|| panic!("no job id in {printed:?}"))
+}
+
+/// Waits until no task of `job` is queued or running.
+fn wait_job_gone(conf: &str, job: &str) {
+    wait_for(Duration::from_secs(240), "the array to finish", || {
+        let q = slurm(conf, "squeue", &["-h", "-j", job, "-o", "%i %T"]);
+        if q.trim().is_empty() {
+            Ok(())
+        } else {
+            Err(q)
+        }
+    });
+}
+
+fn status(dir: &Path) -> Value {
+    stdout_json(&gauntlet_ok(&[
+        "campaign",
+        "status",
+        dir.to_str().unwrap(),
+        "--json",
+    ]))
+}
+
+#[test]
+fn an_array_with_a_killed_task_is_resubmitted_and_matches_a_local_run() {
+    let conf = cluster();
+    let tmp = temp_dir("slurm");
+    let dir = tmp.path().join("smoke");
+    let d = dir.to_str().unwrap();
+    // 24 runs, 6 per task: an array of 4 tasks, all at once on the node's 8 CPUs.
+    let printed = gauntlet_slurm(
+        &conf,
+        &[
+            "slurm",
+            "submit",
+            "campaigns/smoke.toml",
+            "--out",
+            d,
+            "--runs-per-task",
+            "6",
+            "--max-parallel",
+            "4",
+        ],
+    );
+    let job = job_id(&printed);
+    // Kill task 2 as soon as it runs (its 6 flights take seconds; its one
+    // part is written only when all 6 are done).
+    let task = format!("{job}_2");
+    wait_for(Duration::from_secs(120), "task 2 to start", || {
+        let st = slurm(&conf, "squeue", &["-h", "-j", &task, "-o", "%T"]);
+        if st.trim() == "RUNNING" {
+            Ok(())
+        } else {
+            Err(format!("task 2 is {:?}", st.trim()))
+        }
+    });
+    slurm(&conf, "scancel", &[&task]);
+    wait_job_gone(&conf, &job);
+    let st = status(&dir);
+    assert_eq!(st["resubmit"], serde_json::json!([2]), "{st}");
+    assert_eq!(st["missing"], 6);
+    assert_eq!(st["duplicates"], 0);
+    // Resubmit what status names.
+    let dry = gauntlet_slurm(&conf, &["slurm", "resubmit", d, "--dry-run"]);
+    assert!(dry.contains("#SBATCH --array=2%64\n"), "{dry}");
+    assert!(dry.contains("--of 4"), "{dry}");
+    let again = job_id(&gauntlet_slurm(&conf, &["slurm", "resubmit", d]));
+    wait_job_gone(&conf, &again);
+    let st = status(&dir);
+    assert_eq!(
+        (st["recorded"].as_u64(), st["duplicates"].as_u64()),
+        (Some(24), Some(0)),
+        "{st}"
+    );
+    assert_eq!(st["status"], "completed");
+    let nothing = gauntlet_slurm(&conf, &["slurm", "resubmit", d]);
+    assert!(nothing.starts_with("nothing to resubmit"), "{nothing}");
+    // The same summary as one local process flying the spec.
+    let local = tmp.path().join("local");
+    gauntlet_ok(&[
+        "campaign",
+        "run",
+        &repo().join("campaigns/smoke.toml").to_string_lossy(),
+        "--campaigns",
+        &repo().join("campaigns").to_string_lossy(),
+        "--out",
+        local.to_str().unwrap(),
+    ]);
+    let summary = |p: &Path| {
+        let mut v = stdout_json(&gauntlet_ok(&[
+            "campaign",
+            "summary",
+            p.to_str().unwrap(),
+            "--json",
+        ]));
+        v.as_object_mut().unwrap().remove("campaign");
+        strip_wall_time(&mut v);
+        v
+    };
+    assert_eq!(summary(&dir), summary(&local));
+}
+
+fn strip_wall_time(v: &mut Value) {
+    match v {
+        Value::Object(o) => {
+            o.remove("wall_time_ms");
+            o.values_mut().for_each(strip_wall_time);
+        }
+        Value::Array(a) => a.iter_mut().for_each(strip_wall_time),
+        _ => {}
+    }
+}
+
+#[test]
+fn a_dry_run_prints_the_array_and_writes_nothing() {
+    let tmp = temp_dir("slurm-dry");
+    let dir = tmp.path().join("never");
+    let out = gauntlet_ok(&[
+        "slurm",
+        "submit",
+        &repo().join("campaigns/smoke.toml").to_string_lossy(),
+        "--campaigns",
+        &repo().join("campaigns").to_string_lossy(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--runs-per-task",
+        "5",
+        "--partition",
+        "batch",
+        "--time",
+        "00:10:00",
+        "--cpus-per-task",
+        "2",
+        "--dry-run",
+    ]);
+    let s = String::from_utf8_lossy(&out.stdout);
+    // 24 runs at 5 per task: 5 shards.
+    for line in [
+        "#SBATCH --array=0-4%64\n",
+        "#SBATCH --cpus-per-task=2\n",
+        "#SBATCH --partition=batch\n",
+        "#SBATCH --time=00:10:00\n",
+        "--of 5 --threads \"${SLURM_CPUS_PER_TASK:-1}\"\n",
+    ] {
+        assert!(s.contains(line), "{line:?} not in\n{s}");
+    }
+    assert!(!dir.exists(), "a dry run created {}", dir.display());
+}
