@@ -177,6 +177,11 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
     }
     if st.resubmit.is_empty() {
         println!("  nothing to resubmit");
+    } else if meta.shards.is_none() {
+        println!(
+            "  not sharded: fly the missing runs with `gauntlet campaign resume {}`",
+            a.dir.display()
+        );
     } else {
         println!(
             "  resubmit shards: {}",
