@@ -185,7 +185,7 @@ def main():
         return 2
     if not os.access(args.chromium, os.X_OK):
         print(
-            f"no Chromium at {args.chromium}: apt-get install chromium (.ci/run does), "
+            f"no Chromium at {args.chromium}: apt-get install chromium (scripts/test does, as root), "
             "or give --chromium / GAUNTLET_CHROMIUM",
             file=sys.stderr,
         )

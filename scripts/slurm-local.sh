@@ -8,7 +8,7 @@
 #   scripts/slurm-local.sh stop
 #
 # Needs Debian's slurm-wlm and munge (`apt-get install slurm-wlm munge`;
-# .ci/run installs them). State, logs and the config live in
+# scripts/test installs them, as root). State, logs and the config live in
 # $GAUNTLET_SLURM_DIR (default /tmp/gauntlet-slurm). The node may advertise
 # more CPUs than the machine has (SlurmdParameters=config_overrides), so an
 # array of several tasks runs at once on a 2-core machine.

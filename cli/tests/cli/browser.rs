@@ -157,8 +157,8 @@ fn chromium() -> PathBuf {
         .find(|p| p.is_file())
         .unwrap_or_else(|| {
             panic!(
-                "no chromium on the PATH: `apt-get install chromium` (Debian's package; .ci/run \
-                 installs it when missing), or set GAUNTLET_CHROMIUM to a Chromium binary"
+                "no chromium on the PATH: `apt-get install chromium` (Debian's package; scripts/test \
+                 installs it when missing, as root), or set GAUNTLET_CHROMIUM to a Chromium binary"
             )
         })
 }

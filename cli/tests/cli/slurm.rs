@@ -3,7 +3,7 @@
 //! mid-run with `scancel`, `campaign status` naming it, `slurm resubmit`
 //! flying it again, and the result: 24 distinct runs, none twice, and the
 //! summary of a local `campaign run`. The cluster is `scripts/slurm-local.sh`
-//! (munge, slurmctld, slurmd as root; .ci/run installs slurm-wlm and
+//! (munge, slurmctld, slurmd as root; scripts/test installs slurm-wlm and
 //! munge); if it cannot be started the test fails, it is never skipped.
 
 use std::path::Path;
@@ -23,7 +23,7 @@ fn cluster() -> String {
     assert!(
         out.status.success(),
         "the single-node Slurm cluster did not start (scripts/slurm-local.sh start; it needs \
-         root and Debian's slurm-wlm and munge, which .ci/run installs): {}{}",
+         root and Debian's slurm-wlm and munge, which scripts/test installs as root): {}{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
