@@ -446,13 +446,10 @@ impl Controller for PaperController<'_> {
             if b44 != 0.0 {
                 let raised = v_alloc[0] + delta_a_z / b44;
                 let cap = crate::control::outer_safety::THRUST_HEADROOM
-                    * self
-                        .fdd
-                        .alpha_hat()
-                        .iter()
-                        .zip(&self.u_max)
-                        .map(|(a, hi)| a.max(0.0) * hi)
-                        .sum::<f64>();
+                    * crate::control::outer_safety::effective_thrust(
+                        self.fdd.alpha_hat(),
+                        &self.u_max,
+                    );
                 v_alloc[0] = if raised > v_alloc[0] {
                     raised.min(v_alloc[0].max(cap))
                 } else {

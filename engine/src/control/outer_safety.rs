@@ -283,13 +283,8 @@ impl AccelerationBounds {
         max_tilt_rad: f64,
         thrust_axis_down: f64,
     ) -> Self {
-        let mut cap = 0.0;
-        let mut floor = 0.0;
-        for ((a, lo), hi) in alpha_hat.iter().zip(u_min).zip(u_max) {
-            let a = a.max(0.0);
-            cap += a * hi;
-            floor += a * lo;
-        }
+        let cap = effective_thrust(alpha_hat, u_max);
+        let floor = effective_thrust(alpha_hat, u_min);
         Self {
             max_thrust_accel_m_s2: THRUST_HEADROOM * cap * thrust_axis_down.clamp(0.0, 1.0)
                 / mass_kg,
@@ -298,6 +293,16 @@ impl AccelerationBounds {
                 * eq69_vertical(gravity_m_s2, ref_accel_down_m_s2),
         }
     }
+}
+
+/// Σⱼ max(α̂ⱼ, 0) uⱼ: the effective thrust of rotor commands `u` (u_max:
+/// the capacity, u_min: the floor) under the FDD's estimates \[N\].
+pub fn effective_thrust(alpha_hat: &[f64], u: &[f64]) -> f64 {
+    let mut total = 0.0;
+    for (a, uj) in alpha_hat.iter().zip(u) {
+        total += a.max(0.0) * uj;
+    }
+    total
 }
 
 /// The vertical term of eq. 69 as [`crate::control::outer::OuterLoop`] forms
