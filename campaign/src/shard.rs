@@ -226,6 +226,18 @@ fn short(hash: &str) -> &str {
     &hash[..hash.len().min(12)]
 }
 
+/// Refuses a spec that cannot be split into shards: a `[stop]` rule decides
+/// on the prefix of runs as they are recorded.
+pub fn check_shardable(spec: &CampaignSpec) -> anyhow::Result<()> {
+    if spec.stop.is_some() {
+        bail!(
+            "a campaign with a [stop] rule cannot be sharded: the rule decides on the \
+             prefix of runs 0..n as they are recorded; fly it with `gauntlet campaign run`"
+        );
+    }
+    Ok(())
+}
+
 /// What one shard did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct ShardOutcome {
@@ -254,12 +266,7 @@ pub fn fly_shard(
     progress: &dyn Progress,
     fly: &FlyFn,
 ) -> anyhow::Result<ShardOutcome> {
-    if campaign.spec.stop.is_some() {
-        bail!(
-            "a campaign with a [stop] rule cannot be sharded: the rule decides on the \
-             prefix of runs 0..n as they are recorded; fly it with `gauntlet campaign run`"
-        );
-    }
+    check_shardable(&campaign.spec)?;
     let mut out = ShardOutcome::default();
     let todo: Vec<Range<u64>> = shard
         .blocks(campaign.spec.runs)

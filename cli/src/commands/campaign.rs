@@ -206,6 +206,14 @@ fn finish(dir: &CampaignDir, meta: &CampaignMeta, json: bool) -> anyhow::Result<
     Ok(())
 }
 
+/// A campaign's id: its directory's name.
+pub(super) fn campaign_id(out: &std::path::Path) -> String {
+    out.file_name()
+        .and_then(|s| s.to_str())
+        .unwrap_or("campaign")
+        .to_string()
+}
+
 fn run_new(a: RunArgs) -> anyhow::Result<()> {
     let n = threads(a.threads)?;
     let Resolved {
@@ -217,12 +225,12 @@ fn run_new(a: RunArgs) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", campaign.spec.name, now_unix_s()))
     });
-    let id = out
-        .file_name()
-        .and_then(|s| s.to_str())
-        .unwrap_or("campaign")
-        .to_string();
-    let meta = CampaignMeta::fresh(id, &campaign, source, CampaignStatus::Running);
+    let meta = CampaignMeta::fresh(
+        campaign_id(&out),
+        &campaign,
+        source,
+        CampaignStatus::Running,
+    );
     let dir = CampaignDir::create(&out, &meta)?;
     let meta = fly_missing(&dir, meta, &campaign, n)?;
     finish(&dir, &meta, a.json)?;

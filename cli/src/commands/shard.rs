@@ -71,18 +71,7 @@ pub fn shard(a: ShardArgs) -> anyhow::Result<()> {
     let (shard, _) = Shard::resolve(a.index, a.of, campaign.spec.runs, &|k| {
         std::env::var(k).ok()
     })?;
-    let layout = ShardLayout {
-        count: shard.count,
-        spec_sha256: spec_sha256(&campaign.spec)?,
-    };
-    let id = a
-        .out
-        .file_name()
-        .and_then(|s| s.to_str())
-        .unwrap_or("campaign")
-        .to_string();
-    let fresh = CampaignMeta::fresh(id, &campaign, source, CampaignStatus::Running);
-    let (dir, meta) = create_or_join(&a.out, fresh, &layout)?;
+    let (dir, meta) = join(&a.out, &campaign, source, shard.count)?;
     let outcome = fly(&dir, &meta, &campaign, shard, n)?;
     if a.json {
         println!(
@@ -112,6 +101,27 @@ pub fn shard(a: ShardArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Creates the sharded campaign directory `out` for `campaign` split into
+/// `count` shards, or joins the one there (same spec hash and count).
+pub(super) fn join(
+    out: &std::path::Path,
+    campaign: &Campaign,
+    source: String,
+    count: u64,
+) -> anyhow::Result<(CampaignDir, CampaignMeta)> {
+    let layout = ShardLayout {
+        count,
+        spec_sha256: spec_sha256(&campaign.spec)?,
+    };
+    let fresh = CampaignMeta::fresh(
+        super::campaign::campaign_id(out),
+        campaign,
+        source,
+        CampaignStatus::Running,
+    );
+    create_or_join(out, fresh, &layout)
 }
 
 /// Flies one shard's missing blocks with progress and Ctrl-C handling.

@@ -9,9 +9,9 @@ use std::process::Command;
 
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
-use gauntlet_campaign::shard::{self, create_or_join, spec_sha256, Shard, ShardLayout};
+use gauntlet_campaign::shard::{self, Shard};
 use gauntlet_campaign::spec_file::{Resolved, SpecText};
-use gauntlet_campaign::store::{CampaignDir, CampaignMeta, CampaignStatus};
+use gauntlet_campaign::store::CampaignDir;
 
 #[derive(Debug, Subcommand)]
 pub enum SlurmCommand {
@@ -211,11 +211,7 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
     } = SpecText::read(&a.spec)
         .and_then(|t| t.campaign(&a.campaigns))
         .with_context(|| format!("in campaign spec {}", a.spec.display()))?;
-    if campaign.spec.stop.is_some() {
-        bail!(
-            "a campaign with a [stop] rule cannot be sharded; fly it with `gauntlet campaign run`"
-        );
-    }
+    shard::check_shardable(&campaign.spec)?;
     let count = shard_count(campaign.spec.runs, a.runs_per_task, max_array_size());
     let indices: Vec<u64> = (0..count).collect();
     let name = campaign.spec.name.clone();
@@ -226,18 +222,7 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
     }
     // The directory and campaign.json first (so every task joins, none
     // races to create), and the resolved spec the tasks fly.
-    let layout = ShardLayout {
-        count,
-        spec_sha256: spec_sha256(&campaign.spec)?,
-    };
-    let id = a
-        .out
-        .file_name()
-        .and_then(|s| s.to_str())
-        .unwrap_or("campaign")
-        .to_string();
-    let fresh = CampaignMeta::fresh(id, &campaign, source, CampaignStatus::Running);
-    let (dir, _) = create_or_join(&a.out, fresh, &layout)?;
+    let (dir, _) = super::shard::join(&a.out, &campaign, source, count)?;
     let spec_json = dir.root().join("spec.json");
     gauntlet_campaign::atomic::write_bytes(
         &spec_json,
