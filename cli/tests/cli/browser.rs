@@ -11,131 +11,25 @@
 //! where. A missing Chromium or Playwright fails the test; it never skips.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::PathBuf;
+use std::process::Command;
 use std::time::Duration;
 
 use serde_json::{json, Value};
 
-use crate::support::{batches, repo, temp_dir, trues, wait_for, wait_until};
+use crate::support::server::Server;
+use crate::support::{batches, python_importing, repo, temp_dir, trues};
 
 const TOKEN: &str = "browser-test-token";
 
-/// `gauntlet serve --token` on a free loopback port, killed on drop.
-struct Server {
-    child: Child,
-    base: String,
-}
-
-impl Server {
-    fn start(data: &Path) -> Self {
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
-        let child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-            .args([
-                "serve",
-                "--addr",
-                &format!("127.0.0.1:{port}"),
-                "--threads",
-                "2",
-                "--token",
-                TOKEN,
-            ])
-            .arg("--data")
-            .arg(data)
-            .arg("--campaigns")
-            .arg(repo().join("campaigns"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("gauntlet serve starts");
-        let mut s = Self {
-            child,
-            base: format!("http://127.0.0.1:{port}"),
-        };
-        wait_until(Duration::from_secs(30), "the server's /healthz", || {
-            if let Some(status) = s.child.try_wait().unwrap() {
-                panic!("gauntlet serve exited ({status}) before answering /healthz");
-            }
-            s.get("/healthz").0 == 200
-        });
-        s
-    }
-
-    fn agent() -> ureq::Agent {
-        ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .build()
-            .into()
-    }
-
-    fn get(&self, path: &str) -> (u16, Vec<u8>) {
-        let request = Self::agent()
-            .get(&format!("{}{path}", self.base))
-            .header("authorization", &format!("Bearer {TOKEN}"));
-        match request.call() {
-            Ok(mut r) => (
-                r.status().as_u16(),
-                r.body_mut()
-                    .with_config()
-                    .limit(1 << 30)
-                    .read_to_vec()
-                    .unwrap(),
-            ),
-            Err(_) => (0, Vec::new()), // not listening (yet)
-        }
-    }
-
-    fn json(&self, path: &str) -> Value {
-        let (status, body) = self.get(path);
-        assert_eq!(
-            status,
-            200,
-            "GET {path}: {}",
-            String::from_utf8_lossy(&body)
-        );
-        serde_json::from_slice(&body).unwrap()
-    }
-
-    fn submit(&self, toml: &str) -> String {
-        let mut r = Self::agent()
-            .post(&format!("{}/v1/campaigns", self.base))
-            .header("authorization", &format!("Bearer {TOKEN}"))
-            .header("content-type", "application/toml")
-            .send(toml)
-            .unwrap();
-        let body = r.body_mut().read_to_string().unwrap();
-        assert_eq!(r.status().as_u16(), 202, "{body}");
-        let v: Value = serde_json::from_str(&body).unwrap();
-        v["id"].as_str().unwrap().to_string()
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// The CI's Python (`GAUNTLET_PYTHON`, else `python3`), which must import
-/// Playwright; otherwise the test fails saying how to get one.
+/// The CI's Python, which must import Playwright.
 fn python() -> String {
-    let python = std::env::var("GAUNTLET_PYTHON").unwrap_or_else(|_| "python3".into());
-    let probe = Command::new(&python)
-        .args(["-c", "import playwright.sync_api"])
-        .output();
-    match probe {
-        Ok(o) if o.status.success() => python,
-        _ => panic!(
-            "{python} cannot import playwright: run the tests with scripts/test (its venv has \
-             playwright), or `pip install playwright` into the Python GAUNTLET_PYTHON names \
-             (no `playwright install`: the test drives Debian's chromium)"
-        ),
-    }
+    python_importing(
+        "playwright.sync_api",
+        "run the tests with scripts/test (its venv has playwright), or `pip install \
+         playwright` into the Python GAUNTLET_PYTHON names (no `playwright install`: the \
+         test drives Debian's chromium)",
+    )
 }
 
 /// Chromium: `GAUNTLET_CHROMIUM`, else `chromium` on the PATH; otherwise
@@ -231,21 +125,10 @@ fn the_campaign_list_and_the_report_render_in_headless_chromium() {
     let script = repo().join("scripts/browser-check.py");
 
     let data = temp_dir("browser");
-    let server = Server::start(data.path());
+    let server = Server::start_with(data.path(), Some(TOKEN));
     let smoke = std::fs::read_to_string(repo().join("campaigns/smoke.toml")).unwrap();
     let id = server.submit(&smoke);
-    let status = wait_for(
-        Duration::from_secs(600),
-        &format!("{id} to complete"),
-        || {
-            let v = server.json(&format!("/v1/campaigns/{id}"));
-            if v["status"] == "completed" {
-                Ok(v)
-            } else {
-                Err(v)
-            }
-        },
-    );
+    let status = server.wait(&id, "completed", Duration::from_secs(600));
 
     // What the report should draw, from the campaign's own data.
     let spec = &status["spec"];

@@ -17,7 +17,9 @@ use std::time::Duration;
 use serde_json::Value;
 
 use crate::support::textbook::close;
-use crate::support::{gauntlet_ok, repo, rows, stdout_json, temp_dir, wait_for};
+use crate::support::{
+    gauntlet_ok, python_with_polars, repo, rows, stdout_json, temp_dir, wait_for,
+};
 
 /// The metric the examples rank the worst runs by (their default).
 const WORST_BY: &str = "max_cross_track_m";
@@ -97,20 +99,6 @@ fn flown() -> &'static Flown {
             by_rotors,
         }
     })
-}
-
-/// The CI's Python (`GAUNTLET_PYTHON`, else `python3`); one without polars
-/// fails the test with a message saying how to get one.
-fn python() -> String {
-    let python = std::env::var("GAUNTLET_PYTHON").unwrap_or_else(|_| "python3".into());
-    let probe = Command::new(&python).args(["-c", "import polars"]).output();
-    match probe {
-        Ok(o) if o.status.success() => python,
-        _ => panic!(
-            "{python} cannot import polars: run the tests with scripts/test (it makes a venv \
-             with pyarrow and polars), or set GAUNTLET_PYTHON to a Python that has them"
-        ),
-    }
 }
 
 /// The built `analyse` example, copied into `into`. `cargo test` builds
@@ -336,7 +324,7 @@ fn check_tables(who: &str, out: &str) {
 
 #[test]
 fn analyse_py_gives_the_summarys_numbers() {
-    let python = PathBuf::from(python());
+    let python = PathBuf::from(python_with_polars());
     let script = repo().join("examples/analyse.py");
     let script = script.to_str().unwrap();
     let dir = &flown().dir;

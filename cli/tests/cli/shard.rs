@@ -11,7 +11,9 @@ use std::process::{Child, Command};
 
 use serde_json::Value;
 
-use crate::support::{gauntlet, gauntlet_ok, repo, stdout_json, temp_dir};
+use crate::support::{
+    gauntlet, gauntlet_ok, python_with_polars, repo, stdout_json, summary_of_runs, temp_dir,
+};
 
 /// Starts `gauntlet campaign shard` for shard `index` of `of` (not waited for).
 fn start_shard(dir: &Path, index: u64, of: u64) -> Child {
@@ -63,18 +65,6 @@ fn status(dir: &Path) -> Value {
         dir.to_str().unwrap(),
         "--json",
     ]))
-}
-
-fn python() -> String {
-    let python = std::env::var("GAUNTLET_PYTHON").unwrap_or_else(|_| "python3".into());
-    let probe = Command::new(&python).args(["-c", "import polars"]).output();
-    match probe {
-        Ok(o) if o.status.success() => python,
-        _ => panic!(
-            "{python} cannot import polars: run the tests with scripts/test (it makes a venv \
-             with pyarrow and polars), or set GAUNTLET_PYTHON to a Python that has them"
-        ),
-    }
 }
 
 /// polars: every directory's rows, less the columns that name the directory
@@ -134,7 +124,7 @@ fn one_four_and_sixteen_shards_give_the_rows_of_a_local_run() {
     }
     assert_eq!(status(&k16)["parts"], 16);
     // The rows: polars reads all four directories' parts.
-    let out = Command::new(python())
+    let out = Command::new(python_with_polars())
         .args(["-c", SAME_ROWS])
         .args([&local, &k1, &k4, &k16])
         .output()
@@ -148,35 +138,7 @@ fn one_four_and_sixteen_shards_give_the_rows_of_a_local_run() {
     let printed = String::from_utf8_lossy(&out.stdout);
     assert_eq!(printed.lines().collect::<Vec<_>>(), vec!["24 24"; 4]);
     // summary reads a sharded campaign as it reads a local one.
-    let summary = |d: &Path| {
-        let mut v = stdout_json(&gauntlet_ok(&[
-            "campaign",
-            "summary",
-            d.to_str().unwrap(),
-            "--json",
-        ]));
-        // The campaign id is the directory name.
-        for k in ["campaign"] {
-            v.as_object_mut().map(|o| o.remove(k));
-        }
-        strip_wall_time(&mut v);
-        v
-    };
-    assert_eq!(summary(&k16), summary(&local));
-}
-
-/// Removes every `wall_time_ms` entry (the flights' wall time differs).
-fn strip_wall_time(v: &mut Value) {
-    match v {
-        Value::Object(o) => {
-            o.remove("wall_time_ms");
-            for x in o.values_mut() {
-                strip_wall_time(x);
-            }
-        }
-        Value::Array(a) => a.iter_mut().for_each(strip_wall_time),
-        _ => {}
-    }
+    assert_eq!(summary_of_runs(&k16), summary_of_runs(&local));
 }
 
 #[test]

@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use serde_json::Value;
 
-use crate::support::{gauntlet_ok, repo, stdout_json, temp_dir, wait_for};
+use crate::support::{gauntlet_ok, repo, stdout_json, summary_of_runs, temp_dir, wait_for};
 
 /// The cluster's config, after making sure it runs.
 fn cluster() -> String {
@@ -156,29 +156,7 @@ fn an_array_with_a_killed_task_is_resubmitted_and_matches_a_local_run() {
         "--out",
         local.to_str().unwrap(),
     ]);
-    let summary = |p: &Path| {
-        let mut v = stdout_json(&gauntlet_ok(&[
-            "campaign",
-            "summary",
-            p.to_str().unwrap(),
-            "--json",
-        ]));
-        v.as_object_mut().unwrap().remove("campaign");
-        strip_wall_time(&mut v);
-        v
-    };
-    assert_eq!(summary(&dir), summary(&local));
-}
-
-fn strip_wall_time(v: &mut Value) {
-    match v {
-        Value::Object(o) => {
-            o.remove("wall_time_ms");
-            o.values_mut().for_each(strip_wall_time);
-        }
-        Value::Array(a) => a.iter_mut().for_each(strip_wall_time),
-        _ => {}
-    }
+    assert_eq!(summary_of_runs(&dir), summary_of_runs(&local));
 }
 
 #[test]

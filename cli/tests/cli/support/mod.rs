@@ -14,6 +14,57 @@ use tempfile::TempDir;
 #[path = "../../../../service/tests/service/support/textbook.rs"]
 pub mod textbook;
 
+pub mod server;
+
+/// The CI's Python (`GAUNTLET_PYTHON`, else `python3`) if it can import
+/// `module`; otherwise the test fails with `how` (how to get one).
+pub fn python_importing(module: &str, how: &str) -> String {
+    let python = std::env::var("GAUNTLET_PYTHON").unwrap_or_else(|_| "python3".into());
+    let probe = Command::new(&python)
+        .args(["-c", &format!("import {module}")])
+        .output();
+    match probe {
+        Ok(o) if o.status.success() => python,
+        _ => panic!("{python} cannot import {module}: {how}"),
+    }
+}
+
+/// [`python_importing`] polars, as scripts/test's venv has it.
+pub fn python_with_polars() -> String {
+    python_importing(
+        "polars",
+        "run the tests with scripts/test (it makes a venv with pyarrow and polars), or set \
+         GAUNTLET_PYTHON to a Python that has them",
+    )
+}
+
+/// `campaign summary DIR --json` without what names the directory
+/// (`campaign`) or times the flights (`wall_time_ms`, wherever it is): what
+/// two directories holding the same runs must agree on.
+pub fn summary_of_runs(dir: &Path) -> serde_json::Value {
+    fn strip_wall_time(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(o) => {
+                o.remove("wall_time_ms");
+                o.values_mut().for_each(strip_wall_time);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip_wall_time),
+            _ => {}
+        }
+    }
+    let mut v = stdout_json(&gauntlet_ok(&[
+        "campaign",
+        "summary",
+        dir.to_str().unwrap(),
+        "--json",
+    ]));
+    if let Some(o) = v.as_object_mut() {
+        o.remove("campaign");
+    }
+    strip_wall_time(&mut v);
+    v
+}
+
 /// Runs the `gauntlet` binary of this build with `args`.
 pub fn gauntlet(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gauntlet"))
