@@ -157,9 +157,11 @@ fn mixture_around_handed_over_failure_points_covers_both_regions() {
 
 #[test]
 fn final_weights_alone_reproduce_the_estimate() {
+    // Two inputs: in 100 the screened cross-entropy finds no failure (an
+    // estimate of 0, rare/README.md), which would test nothing.
     let case = Analytic::Linear {
         beta: 4.2649,
-        dim: 100,
+        dim: 2,
     };
     let mut s = ImportanceSampling::new(config(), case.dim(), 4).unwrap();
     let mut records = Vec::new();

@@ -41,7 +41,18 @@ pub struct ImportanceConfig {
     pub runs: usize,
     /// The density family (`rare_event.density`).
     pub family: Family,
+    /// Screening of a Gaussian family's update (`rare_event.screen`): a
+    /// coordinate whose elite mean and variance cannot be told from the
+    /// prior's (0, 1) at [`SCREEN_Z`] standard errors keeps the prior
+    /// (see [`super::density::Density`]'s update). Default true.
+    pub screen: bool,
 }
+
+/// How many standard errors a coordinate's elite mean or variance must
+/// stand from the prior's for the screened update to move it: at 3, an
+/// input the failure does not depend on moves in 0.5 % of the updates
+/// (two tests at 0.27 % each).
+pub const SCREEN_Z: f64 = 3.0;
 
 impl ImportanceConfig {
     /// Mean shift, ρ = 0.1, at most 20 stages.
@@ -52,6 +63,7 @@ impl ImportanceConfig {
             max_stages: 20,
             runs,
             family: Family::MeanShift,
+            screen: true,
         }
     }
 

@@ -128,30 +128,77 @@ impl Density {
     /// Gaussian, one weighted EM step for the mixture (responsibilities under
     /// the current q_t). `log_w` are ln W_i of the elite points; they are
     /// shifted by their maximum, which the update is invariant to.
-    pub(crate) fn update(&self, family: &Family, elite: &[&[f64]], log_w: &[f64]) -> Self {
+    ///
+    /// **Screening** (`screen`, Gaussian families). The weighted elite
+    /// moments estimate the mean and variance of u_i under φ restricted to
+    /// {g ≤ γ_t}, which are exactly (0, 1) for an input the failure does
+    /// not depend on. Fitted anyway, such a coordinate's mean and variance
+    /// take the noise of the n_e elites (Kish's effective number of the
+    /// weights), which compounds from stage to stage and across the
+    /// coordinates into degenerate weights (measured on the 64 inputs of
+    /// campaigns/rare/hover-gust: 3 effective samples of 876 failures).
+    /// So a coordinate moves only when its elite mean stands more than
+    /// [`super::config::SCREEN_Z`] standard errors (√(v/n_e)) from 0 or
+    /// (diagonal) its variance more than that many (v √(2/n_e)) from 1;
+    /// otherwise it keeps the prior N(0, 1) and adds nothing to the
+    /// weights' variance. Once moved, a coordinate follows the fit at
+    /// every later stage: the last stage's elites are the failures, often
+    /// few in effective number, and testing them again would send inputs
+    /// the failure does depend on back to the prior (measured on
+    /// hover-gust: 7 inputs moved at the stage that first failed, 2 left
+    /// by the final fit, the final stage's failure rate 2 % against 15 %). The estimate is unbiased for any q; screening
+    /// only chooses q (in the spirit of the failure-informed dimension
+    /// reduction of Uribe, Papaioannou, Marzouk & Straub 2021, SIAM/ASA
+    /// J. Uncertainty Quantif. 9, coordinate by coordinate).
+    pub(crate) fn update(
+        &self,
+        family: &Family,
+        screen: bool,
+        elite: &[&[f64]],
+        log_w: &[f64],
+    ) -> Self {
         let top = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let w: Vec<f64> = log_w.iter().map(|l| (l - top).exp()).collect();
         let total: f64 = w.iter().sum();
         let dim = elite[0].len();
         match self {
-            Density::Gaussian { std: old_std, .. } => {
-                let mean: Vec<f64> = (0..dim)
+            Density::Gaussian {
+                mean: old_mean,
+                std: old_std,
+            } => {
+                let mut mean: Vec<f64> = (0..dim)
                     .map(|i| elite.iter().zip(&w).map(|(u, w)| w * u[i]).sum::<f64>() / total)
                     .collect();
-                let std = match family {
-                    Family::Diagonal => (0..dim)
-                        .map(|i| {
-                            let var = elite
-                                .iter()
-                                .zip(&w)
-                                .map(|(u, w)| w * (u[i] - mean[i]).powi(2))
-                                .sum::<f64>()
-                                / total;
-                            var.sqrt().max(MIN_STD)
-                        })
-                        .collect(),
+                let var: Vec<f64> = (0..dim)
+                    .map(|i| {
+                        elite
+                            .iter()
+                            .zip(&w)
+                            .map(|(u, w)| w * (u[i] - mean[i]).powi(2))
+                            .sum::<f64>()
+                            / total
+                    })
+                    .collect();
+                let mut std: Vec<f64> = match family {
+                    Family::Diagonal => var.iter().map(|v| v.sqrt().max(MIN_STD)).collect(),
                     _ => old_std.clone(),
                 };
+                if screen {
+                    let n_e = total * total / w.iter().map(|w| w * w).sum::<f64>();
+                    let z = super::config::SCREEN_Z;
+                    for i in 0..dim {
+                        if old_mean[i] != 0.0 || old_std[i] != 1.0 {
+                            continue; // moved at an earlier stage: it follows the fit
+                        }
+                        let mean_moves = mean[i].abs() > z * (var[i] / n_e).sqrt();
+                        let var_moves = *family == Family::Diagonal
+                            && (var[i] - 1.0).abs() > z * var[i].max(1.0) * (2.0 / n_e).sqrt();
+                        if !mean_moves && !var_moves {
+                            mean[i] = 0.0;
+                            std[i] = 1.0;
+                        }
+                    }
+                }
                 Density::Gaussian { mean, std }
             }
             Density::Mixture {
@@ -192,6 +239,41 @@ impl Density {
     }
 }
 
+impl Density {
+    /// The density the final stage samples from a diagonal fit: each
+    /// coordinate the fit narrowed has its standard deviation multiplied
+    /// by [`FINAL_WIDENING`], no wider than the prior's 1. A moment fit to
+    /// a flat band of failures (a wind sector: u_i between two quantiles)
+    /// is narrower than the band's edges need — there φ/q grows like
+    /// e^{x²/2σ²} and a handful of edge failures carries the estimate
+    /// (measured on campaigns/rare/hover-gust: 8 effective samples of 49
+    /// failures, the top one 7× the next). Doubling σ makes the weight at
+    /// a uniform band's edge (√3 σ from its centre) e^{3/8} ≈ 1.5 times the
+    /// centre's instead of e^{3/2} ≈ 4.5, for ≈ 20 % of q's mass outside
+    /// the band. Coordinates at the prior, and any other family, are left.
+    pub(crate) fn widened_for_final(&self, family: &Family) -> Self {
+        match (self, family) {
+            (Density::Gaussian { mean, std }, Family::Diagonal) => Density::Gaussian {
+                mean: mean.clone(),
+                std: std
+                    .iter()
+                    .map(|&s| {
+                        if s < 1.0 {
+                            (FINAL_WIDENING * s).min(1.0)
+                        } else {
+                            s
+                        }
+                    })
+                    .collect(),
+            },
+            _ => self.clone(),
+        }
+    }
+}
+
+/// How much [`Density::widened_for_final`] widens a narrowed coordinate.
+pub const FINAL_WIDENING: f64 = 2.0;
+
 /// ln Σ e^{x_i}, stable; −∞ for an empty or all −∞ input.
 fn log_sum_exp(xs: &[f64]) -> f64 {
     let top = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -223,10 +305,77 @@ mod tests {
     }
 
     #[test]
+    fn screening_keeps_the_prior_where_the_elites_look_like_it() {
+        // 400 equally weighted elites: coordinate 0 shifted by 1 (40
+        // standard errors), coordinate 1 the prior's quantiles (mean 0,
+        // variance ≈ 1), coordinate 2 squeezed to variance 0.25.
+        let n = 400;
+        let pts: Vec<Vec<f64>> = (0..n)
+            .map(|k| {
+                let x = normal::quantile((k as f64 + 0.5) / n as f64);
+                vec![1.0 + x, x, 0.5 * x]
+            })
+            .collect();
+        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
+        let q = Density::initial(&Family::Diagonal, 3);
+        let Density::Gaussian { mean, std } =
+            q.update(&Family::Diagonal, true, &elite, &vec![0.0; n])
+        else {
+            panic!("a Gaussian stays Gaussian")
+        };
+        assert!((mean[0] - 1.0).abs() < 1e-9, "{mean:?}");
+        assert_eq!((mean[1], std[1]), (0.0, 1.0), "the prior, not the fit");
+        assert!(
+            mean[2].abs() < 1e-9 && (std[2] - 0.5).abs() < 0.01,
+            "{std:?}"
+        );
+        // Mean shift: coordinate 2's variance is not a reason to move it.
+        let q = Density::initial(&Family::MeanShift, 3);
+        let Density::Gaussian { mean, std } =
+            q.update(&Family::MeanShift, true, &elite, &vec![0.0; n])
+        else {
+            panic!("a Gaussian stays Gaussian")
+        };
+        assert_eq!((mean[1..].to_vec(), std), (vec![0.0, 0.0], vec![1.0; 3]));
+    }
+
+    #[test]
+    fn a_coordinate_once_moved_follows_the_fit() {
+        // Two elites, too few to tell anything from the prior: coordinate 0
+        // (moved before) takes their mean, coordinate 1 (at the prior)
+        // stays there.
+        let q = Density::Gaussian {
+            mean: vec![1.0, 0.0],
+            std: vec![0.5, 1.0],
+        };
+        let (a, b) = ([0.4, 1.0], [0.6, -1.0]);
+        let Density::Gaussian { mean, std } =
+            q.update(&Family::Diagonal, true, &[&a, &b], &[0.0, 0.0])
+        else {
+            panic!("a Gaussian stays Gaussian")
+        };
+        assert!((mean[0] - 0.5).abs() < 1e-12 && (std[0] - 0.1).abs() < 1e-12);
+        assert_eq!((mean[1], std[1]), (0.0, 1.0));
+    }
+
+    #[test]
+    fn the_final_density_doubles_narrowed_coordinates_up_to_the_prior() {
+        let q = Density::Gaussian {
+            mean: vec![1.0, 0.0, -0.7],
+            std: vec![0.3, 1.0, 0.6],
+        };
+        let Density::Gaussian { mean, std } = q.widened_for_final(&Family::Diagonal) else {
+            panic!("a Gaussian stays Gaussian")
+        };
+        assert_eq!((mean, std), (vec![1.0, 0.0, -0.7], vec![0.6, 1.0, 1.0]));
+        assert_eq!(q.widened_for_final(&Family::MeanShift), q);
+    }
+
+    #[test]
     fn gaussian_update_is_the_weighted_mean() {
         let q = Density::initial(&Family::Diagonal, 1);
         let (a, b) = ([1.0], [3.0]);
-        let next = q.update(&Family::Diagonal, &[&a, &b], &[0.0, 3f64.ln()]);
+        let next = q.update(&Family::Diagonal, false, &[&a, &b], &[0.0, 3f64.ln()]);
         let Density::Gaussian { mean, std } = next else {
             panic!("a Gaussian stays Gaussian")
         };

@@ -239,7 +239,9 @@ impl ImportanceSampling {
         let elite: Vec<usize> = (0..n).filter(|&i| values[i] <= gamma).collect();
         let u: Vec<&[f64]> = elite.iter().map(|&i| points[i].u.as_slice()).collect();
         let log_w: Vec<f64> = elite.iter().map(|&i| points[i].log_weight).collect();
-        self.density = self.density.update(&self.config.family, &u, &log_w);
+        self.density = self
+            .density
+            .update(&self.config.family, self.config.screen, &u, &log_w);
         self.stages.push(StageSummary {
             stage: self.stage,
             n,
@@ -252,6 +254,7 @@ impl ImportanceSampling {
         let stages_left = self.stages.len() < self.config.max_stages;
         if self.reached_zero || !room || !stages_left {
             self.is_final = true;
+            self.density = self.density.widened_for_final(&self.config.family);
             self.prepare(self.config.runs - self.evaluations);
         } else {
             self.prepare(self.config.n_per_stage);
