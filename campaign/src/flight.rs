@@ -89,12 +89,12 @@ pub fn stored_plan(campaign: &Campaign, dir: &CampaignDir, index: u64) -> anyhow
                 tag.stratum
             )
         })?;
-    if tag.u.len() != stratum.dims.len() {
+    if tag.u.len() != stratum.dim() {
         anyhow::bail!(
             "run {index}'s rare_u has {} coordinates; stratum {} has {}",
             tag.u.len(),
             stratum.index,
-            stratum.dims.len()
+            stratum.dim()
         );
     }
     Ok(campaign.run_rare(index, &stratum.faults, &stratum.dims, &tag.u, row.seed))

@@ -20,9 +20,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{bail, Context};
-use gauntlet_engine::campaign::rare_event::{
-    EstimatorConfig, RareMethod, RarePlan, Stratum, StratumFaults,
-};
+use gauntlet_engine::campaign::rare_event::{EstimatorConfig, RareMethod, RarePlan, Stratum};
 use gauntlet_engine::campaign::spec::Campaign;
 use gauntlet_rare::strata::{combine, StratumEstimate};
 use gauntlet_rare::{
@@ -56,7 +54,7 @@ pub struct PendingPoint {
 impl Estimator {
     fn new(stratum: &Stratum, campaign_seed: u64) -> anyhow::Result<Self> {
         let seed = RarePlan::estimator_seed(campaign_seed, stratum.index);
-        let dim = stratum.dims.len();
+        let dim = stratum.dim();
         Ok(match &stratum.estimator {
             EstimatorConfig::Subset(c) => {
                 Estimator::Subset(SubsetSimulation::new(c.clone(), dim, seed)?)
@@ -464,21 +462,6 @@ pub struct LevelReport {
     pub runs: usize,
 }
 
-fn faults_in_words(f: &StratumFaults) -> String {
-    match f {
-        StratumFaults::Base => "the base scenario's faults".to_string(),
-        StratumFaults::Count(0) => "no dispersed fault".to_string(),
-        StratumFaults::Count(k) => format!("{k} rotor(s) failed, which ones random"),
-        StratumFaults::Rotors(set) => format!(
-            "rotors {} failed",
-            set.iter()
-                .map(|r| r.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    }
-}
-
 fn subset_levels(levels: &[gauntlet_rare::LevelSummary]) -> Vec<LevelReport> {
     levels
         .iter()
@@ -515,9 +498,9 @@ impl RareReport {
         for (s, e) in plan.strata.iter().zip(&state.estimators) {
             let mut r = StratumReport {
                 stratum: s.index,
-                faults: faults_in_words(&s.faults),
+                faults: s.faults.to_string(),
                 probability: s.probability,
-                dim: s.dims.len(),
+                dim: s.dim(),
                 finished: e.done(),
                 converged: None,
                 p: None,

@@ -70,6 +70,11 @@ pub fn centres_toml(report: &SearchReport, spec: &CampaignSpec) -> anyhow::Resul
     out.push_str("# Replace the spec's [rare_event] table with this one.\n");
     out.push_str("[rare_event]\nmethod = \"importance_sampling\"\n");
     out.push_str(&format!("n_per_stage = {n_per_stage}\n"));
+    // The centres' coordinates after the dispersions are the turbulence's
+    // inputs of the search's layout: keep it.
+    if let Some(block) = spec.rare_event.as_ref().and_then(|r| r.turbulence_block_s) {
+        out.push_str(&format!("turbulence_block_s = {block:?}\n"));
+    }
     out.push_str("family = \"mixture\"\ncentres = [\n");
     for c in &centres {
         // Debug prints the shortest text that reads back to the same f64.

@@ -50,7 +50,7 @@ use std::sync::Mutex;
 
 use anyhow::{bail, Context};
 use cmaes::{CMAESOptions, DVector};
-use gauntlet_engine::campaign::rare_event::{Stratum, StratumFaults};
+use gauntlet_engine::campaign::rare_event::Stratum;
 use gauntlet_engine::campaign::spec::Campaign;
 
 use crate::parquet_io::write_part;
@@ -177,7 +177,7 @@ pub fn layout(campaign: &Campaign, options: &SearchOptions) -> anyhow::Result<Ve
                 goal: *goal,
                 slot,
                 budget: share + u64::from(k < extra),
-                population: objective::default_population(s.dims.len()),
+                population: objective::default_population(s.dim()),
             });
         }
     }
@@ -192,7 +192,7 @@ pub fn layout(campaign: &Campaign, options: &SearchOptions) -> anyhow::Result<Ve
             plan.strata.len(),
             c.budget,
             s.index,
-            s.dims.len(),
+            s.dim(),
             c.population,
             need * cells as u64,
             if goals.len() > 1 {
@@ -203,22 +203,6 @@ pub fn layout(campaign: &Campaign, options: &SearchOptions) -> anyhow::Result<Ve
         );
     }
     Ok(out)
-}
-
-/// A stratum's faults in words.
-pub fn faults_in_words(f: &StratumFaults) -> String {
-    match f {
-        StratumFaults::Base => "the base scenario's faults".to_string(),
-        StratumFaults::Count(0) => "no dispersed fault".to_string(),
-        StratumFaults::Count(k) => format!("{k} rotor(s) failed, which ones random"),
-        StratumFaults::Rotors(set) => format!(
-            "rotors {} failed",
-            set.iter()
-                .map(|r| r.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    }
 }
 
 /// A flown sample before it has its run index.
@@ -375,7 +359,7 @@ fn fly_restart(
     progress: &dyn Progress,
     fly: &FlyFn,
 ) -> anyhow::Result<Spent> {
-    let dim = stratum.dims.len();
+    let dim = stratum.dim();
     let b = options.box_half_width;
     let stream = objective::stream_seed(options.seed, goal, stratum.index, restart);
     let id = book.meta.id.clone();
@@ -522,9 +506,9 @@ fn build_report(
             };
             StratumSearch {
                 stratum: s.index,
-                faults: faults_in_words(&s.faults),
+                faults: s.faults.to_string(),
                 probability: s.probability,
-                dim: s.dims.len(),
+                dim: s.dim(),
                 evaluations: of().count() as u64,
                 failures: of().filter(|e| e.run.margin < 0.0).count() as u64,
                 worst: lowest(&mut of()),

@@ -43,7 +43,7 @@ fn spec(runs: u64, rare: &str, extra: &str) -> String {
          gust_north_amplitude_m_s = {{ dist = \"truncated_normal\", mean = 0.0, std = 1.0, low = -12.0, high = 12.0 }}\n\
          gust_east_amplitude_m_s = {{ dist = \"truncated_normal\", mean = 0.0, std = 1.0, low = -12.0, high = 12.0 }}\n\
          [margin]\nmetric = \"max_cross_track_m\"\nbelow = 0.0\n\
-         [rare_event]\n{rare}\n{extra}"
+         [rare_event]\nturbulence_block_s = 0.0\n{rare}\n{extra}"
     )
 }
 
@@ -65,6 +65,14 @@ fn inputs(plan: &RunPlan) -> (f64, f64, usize, u64) {
         plan.faults.count(),
         plan.seed,
     )
+}
+
+/// The linear limit state g = β − (x1 + x2)/√2, p = Φ(−β).
+fn linear(beta: f64) -> impl Fn(&RunPlan) -> f64 + Sync {
+    move |p| {
+        let (x1, x2, _, _) = inputs(p);
+        beta - (x1 + x2) / 2f64.sqrt()
+    }
 }
 
 /// A stand-in flight whose margin is `g(plan)`.
@@ -164,10 +172,7 @@ fn tail(beta: f64) -> f64 {
 fn subset_simulation_finds_a_linear_1e_minus_5_within_its_interval() {
     let tmp = tempfile::tempdir().unwrap();
     let beta = 4.2649;
-    let g = formula(move |p| {
-        let (x1, x2, _, _) = inputs(p);
-        beta - (x1 + x2) / 2f64.sqrt()
-    });
+    let g = formula(linear(beta));
     let (d, meta) = fly_into(
         &spec(20_000, SS, ""),
         tmp.path(),
@@ -211,10 +216,7 @@ fn subset_simulation_finds_a_linear_1e_minus_5_within_its_interval() {
 fn importance_sampling_finds_the_same_1e_minus_5_within_its_interval() {
     let tmp = tempfile::tempdir().unwrap();
     let beta = 4.2649;
-    let g = formula(move |p| {
-        let (x1, x2, _, _) = inputs(p);
-        beta - (x1 + x2) / 2f64.sqrt()
-    });
+    let g = formula(linear(beta));
     let (d, meta) = fly_into(
         &spec(10_000, IS, ""),
         tmp.path(),
@@ -350,22 +352,19 @@ fn fault_strata_combine_by_their_probabilities_and_streams_count() {
 fn a_killed_campaign_resumes_to_the_same_bits_at_any_thread_count() {
     let tmp = tempfile::tempdir().unwrap();
     let text = spec(20_000, SS, "");
-    fn lin(p: &RunPlan) -> f64 {
-        let (x1, x2, _, _) = inputs(p);
-        3.7 - (x1 + x2) / 2f64.sqrt()
-    }
-    let whole = formula(lin);
+    let whole = formula(linear(3.7));
     let (one, meta_one) = fly_into(&text, tmp.path(), "one", 1, &whole, &AtomicBool::new(false));
     // Two threads, cancelled after 1700 runs (inside level 1's rounds),
     // then resumed: a stop between two windows, as kill -9 leaves it
     // (whatever a window had not written is flown again).
     static CANCEL: AtomicBool = AtomicBool::new(false);
     static STARTED: AtomicU64 = AtomicU64::new(0);
-    let stopping = |p: &RunPlan| {
+    let flight = formula(linear(3.7));
+    let stopping = move |p: &RunPlan| {
         if STARTED.fetch_add(1, Ordering::SeqCst) >= 1700 {
             CANCEL.store(true, Ordering::SeqCst);
         }
-        formula(lin)(p)
+        flight(p)
     };
     let (_, cut) = fly_into(&text, tmp.path(), "two", 2, &stopping, &CANCEL);
     assert_eq!(cut.status, CampaignStatus::Cancelled);

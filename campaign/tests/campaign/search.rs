@@ -48,7 +48,9 @@ fn spec(second: &str, extra: &str) -> String {
     )
 }
 
-const IS: &str = "[rare_event]\nmethod = \"importance_sampling\"\nn_per_stage = 500\n";
+// The formulas read two dispersions only: no turbulence inputs.
+const IS: &str =
+    "[rare_event]\nmethod = \"importance_sampling\"\nn_per_stage = 500\nturbulence_block_s = 0.0\n";
 
 fn resolved(text: &str) -> Campaign {
     resolve(parse_spec(text, SpecFormat::Toml).unwrap(), &scenarios())

@@ -2,12 +2,9 @@
 //! counts, replay, kill -9 and resume, Ctrl-C, bad specs.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::process::Command;
 
-use crate::support::{
-    complete_parts, gauntlet, gauntlet_ok, rows, stdout_json, temp_dir, wait_until,
-};
+use crate::support::{gauntlet, gauntlet_ok, rows, spawn_until_parts, stdout_json, temp_dir};
 
 /// A spec of `runs` short hover flights with dispersed mass and wind, inline scenario.
 fn short_spec(dir: &Path, runs: u64) -> PathBuf {
@@ -91,35 +88,14 @@ fn same_parquet_content_at_one_and_two_threads_and_replay_matches() {
 /// Starts `campaign run` on 2 threads and returns once its first complete
 /// part exists (panics if none appears within 120 s).
 fn run_until_first_part(spec: &Path, dir: &Path) -> std::process::Child {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-        .args([
-            "campaign",
-            "run",
-            spec.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--threads",
-            "2",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    wait_until(
-        Duration::from_secs(120),
-        &format!("a first complete part in {}", dir.display()),
-        || {
-            if complete_parts(dir) > 0 {
-                return true;
-            }
-            // A run that exited without a part will never write one: fail fast.
-            if let Some(status) = child.try_wait().unwrap() {
-                panic!("campaign run exited ({status}) without writing a part");
-            }
-            false
-        },
-    );
-    child
+    let args = [
+        "campaign",
+        "run",
+        spec.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    spawn_until_parts(&[&args[..], &["--threads", "2"]].concat(), dir, 1)
 }
 
 #[test]

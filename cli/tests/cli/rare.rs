@@ -6,12 +6,9 @@
 //! field.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::process::Command;
 
-use super::support::{
-    complete_parts, gauntlet, gauntlet_ok, repo, rows, stdout_json, temp_dir, wait_until,
-};
+use super::support::{gauntlet, gauntlet_ok, repo, rows, spawn_until_parts, stdout_json, temp_dir};
 
 /// A campaigns directory holding `short.toml` (hover-gust cut to 4 s) and
 /// a spec `spec.toml` with `rare` as its `[rare_event]` table and failure
@@ -205,8 +202,8 @@ fn kill_9_then_resume_gives_the_rows_of_an_uninterrupted_run() {
     let whole = base.path().join("whole");
     run(&spec, &campaigns, &whole);
     let cut = base.path().join("cut");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
-        .args([
+    let mut child = spawn_until_parts(
+        &[
             "campaign",
             "run",
             spec.to_str().unwrap(),
@@ -216,14 +213,10 @@ fn kill_9_then_resume_gives_the_rows_of_an_uninterrupted_run() {
             cut.to_str().unwrap(),
             "--threads",
             "2",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    wait_until(Duration::from_secs(120), "three complete parts", || {
-        complete_parts(&cut) >= 3
-    });
+        ],
+        &cut,
+        3,
+    );
     child.kill().unwrap();
     child.wait().unwrap();
     let before = rows(&cut).len();

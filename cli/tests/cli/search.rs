@@ -21,7 +21,8 @@ fn spec(dir: &Path, rare_event: bool) -> PathBuf {
         "plain.toml"
     });
     let rare = if rare_event {
-        "[rare_event]\nmethod = \"importance_sampling\"\nn_per_stage = 10\n"
+        // Three inputs, no turbulence coordinates: a CMA-ES generation of 7.
+        "[rare_event]\nmethod = \"importance_sampling\"\nn_per_stage = 10\nturbulence_block_s = 0.0\n"
     } else {
         ""
     };

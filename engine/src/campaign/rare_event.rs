@@ -87,11 +87,50 @@ pub struct RareEventSpec {
     /// The mixture components' standard deviation (default 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub std: Option<f64>,
+    /// Importance sampling with a Gaussian family: keep the prior on the
+    /// inputs the failure does not visibly depend on (default true;
+    /// `gauntlet_rare::ImportanceConfig::screen`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub screen: Option<bool>,
     /// Fault strata less probable than this are not flown; their total
     /// probability is added to the interval's upper end (default 0: every
     /// stratum of positive probability is flown).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min_stratum_probability: Option<f64>,
+    /// The turbulence's slow part as inputs: the initial state and one
+    /// standard normal per channel and block of this many seconds
+    /// ([`crate::wind::turbulence_inputs`]); 0 leaves all of the turbulence
+    /// in the stream seed. Default [`default_turbulence_block_s`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turbulence_block_s: Option<f64>,
+}
+
+/// `rare_event.turbulence_block_s` when absent, for a flight `duration_s`
+/// long: the flight in 10 blocks, none shorter than 2 s. 2 s is below the
+/// Dryden correlation times a hovering or slow vehicle sees (L_w/V ≈ 2–50 s
+/// at 50 m), so short flights keep what they feel of the turbulence (on
+/// campaigns/rare/hover-gust, measured in docs/design-choices.md); 10
+/// blocks keep a long flight's input space at 55 turbulence coordinates,
+/// where importance sampling still works.
+pub fn default_turbulence_block_s(duration_s: f64) -> f64 {
+    (duration_s / 10.0).max(2.0)
+}
+
+/// How a rare-event run's inputs hold the turbulence: blocks of
+/// `block_steps` turbulence steps, `blocks` of them over the flight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TurbulenceLayout {
+    /// Turbulence steps per block.
+    pub block_steps: u32,
+    /// Blocks covering the flight.
+    pub blocks: usize,
+}
+
+impl TurbulenceLayout {
+    /// Its standard-normal inputs: the initial state's and the blocks'.
+    pub fn dimension(&self) -> usize {
+        crate::wind::turbulence_inputs::TurbulenceInputs::dimension(self.blocks)
+    }
 }
 
 /// `rare_event.method`.
@@ -157,6 +196,21 @@ pub enum StratumFaults {
     Rotors(Vec<usize>),
 }
 
+/// The stratum's faults in words, as `summary` and `search` print them.
+impl std::fmt::Display for StratumFaults {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Base => f.write_str("the base scenario's faults"),
+            Self::Count(0) => f.write_str("no dispersed fault"),
+            Self::Count(k) => write!(f, "{k} rotor(s) failed, which ones random"),
+            Self::Rotors(set) => {
+                let rotors: Vec<String> = set.iter().map(|r| r.to_string()).collect();
+                write!(f, "rotors {} failed", rotors.join(", "))
+            }
+        }
+    }
+}
+
 /// One stratum of the fault combinations.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stratum {
@@ -166,11 +220,21 @@ pub struct Stratum {
     pub probability: f64,
     /// Its faults.
     pub faults: StratumFaults,
-    /// The unit-cube dimensions its standard-normal coordinates map to,
-    /// in order: coordinate i of u is dimension `dims[i]`.
+    /// The unit-cube dimensions its first standard-normal coordinates map
+    /// to, in order: coordinate i of u is dimension `dims[i]`.
     pub dims: Vec<usize>,
+    /// How many coordinates follow them for the turbulence
+    /// ([`TurbulenceLayout::dimension`], 0 without).
+    pub turbulence_inputs: usize,
     /// Its estimator, with its share of the budget.
     pub estimator: EstimatorConfig,
+}
+
+impl Stratum {
+    /// The dimension of its input space u.
+    pub fn dim(&self) -> usize {
+        self.dims.len() + self.turbulence_inputs
+    }
 }
 
 /// A validated `[rare_event]`: the strata to fly and what was left out.
@@ -210,8 +274,17 @@ pub struct InputStratum {
     pub probability: f64,
     /// Its faults.
     pub faults: StratumFaults,
-    /// The unit-cube dimensions its standard-normal coordinates map to.
+    /// The unit-cube dimensions its first standard-normal coordinates map to.
     pub dims: Vec<usize>,
+    /// How many coordinates follow them for the turbulence (0 without).
+    pub turbulence_inputs: usize,
+}
+
+impl InputStratum {
+    /// The dimension of its input space u.
+    pub fn dim(&self) -> usize {
+        self.dims.len() + self.turbulence_inputs
+    }
 }
 
 fn rare_error(e: RareError) -> ConfigError {
@@ -256,6 +329,7 @@ impl RareEventSpec {
             ("family", self.family.is_some()),
             ("centres", self.centres.is_some()),
             ("std", self.std.is_some()),
+            ("screen", self.screen.is_some()),
         ];
         let foreign: &[(&str, bool)] = match self.method {
             RareMethod::SubsetSimulation => &is,
@@ -369,6 +443,9 @@ impl RareEventSpec {
                 if let Some(m) = self.max_stages {
                     c.max_stages = m;
                 }
+                if let Some(screen) = self.screen {
+                    c.screen = screen;
+                }
                 c.family = match self.family.unwrap_or(FamilyKind::MeanShift) {
                     FamilyKind::MeanShift => Family::MeanShift,
                     FamilyKind::Diagonal => Family::Diagonal,
@@ -381,6 +458,39 @@ impl RareEventSpec {
                 Ok(EstimatorConfig::Importance(c))
             }
         }
+    }
+
+    /// The turbulence inputs of runs `duration_s` long whose turbulence
+    /// steps every `turbulence_dt_s`; None when `turbulent` is false (no
+    /// run has turbulence) or `turbulence_block_s = 0`.
+    pub fn turbulence_layout(
+        &self,
+        duration_s: f64,
+        turbulence_dt_s: f64,
+        turbulent: bool,
+    ) -> Result<Option<TurbulenceLayout>, ConfigError> {
+        let block_s = self
+            .turbulence_block_s
+            .unwrap_or_else(|| default_turbulence_block_s(duration_s));
+        if !(block_s.is_finite() && (block_s == 0.0 || block_s >= turbulence_dt_s)) {
+            return Err(ConfigError::new(
+                "rare_event.turbulence_block_s",
+                format!(
+                    "must be 0 (the turbulence stays in the stream seed) or at least the turbulence step, {turbulence_dt_s} s; got {block_s}"
+                ),
+            ));
+        }
+        if !turbulent || block_s == 0.0 {
+            return Ok(None);
+        }
+        let block_steps = (block_s / turbulence_dt_s)
+            .round()
+            .clamp(1.0, u32::MAX as f64) as u32;
+        let steps = (duration_s / turbulence_dt_s).ceil().max(1.0);
+        Ok(Some(TurbulenceLayout {
+            block_steps,
+            blocks: (steps / f64::from(block_steps)).ceil() as usize,
+        }))
     }
 
     /// Checks the spec and builds the plan from the fault strata (their
@@ -424,8 +534,7 @@ impl RareEventSpec {
         let budget = usize::try_from(budget).unwrap_or(usize::MAX);
         let mut strata = Vec::with_capacity(kept.len());
         for (s, d) in kept.into_iter().enumerate() {
-            let dims = d.dims;
-            let estimator = self.estimator(dims.len(), budget).map_err(|e| {
+            let estimator = self.estimator(d.dim(), budget).map_err(|e| {
                 if e.field == "rare_event.runs" {
                     ConfigError::new(
                         "runs",
@@ -448,7 +557,8 @@ impl RareEventSpec {
                 index: s as u32,
                 probability: d.probability,
                 faults: d.faults,
-                dims,
+                dims: d.dims,
+                turbulence_inputs: d.turbulence_inputs,
                 estimator,
             });
         }
@@ -544,6 +654,46 @@ pub fn unit_of(u: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_turbulence_layout_covers_the_flight_in_blocks() {
+        let spec = |block: Option<f64>| RareEventSpec {
+            turbulence_block_s: block,
+            ..toml::from_str::<RareEventSpec>("method = \"subset_simulation\"").unwrap()
+        };
+        // 20 s at 0.01 s: 2000 steps, blocks of 200, 10 of them; 5 + 50 inputs.
+        let l = spec(None)
+            .turbulence_layout(20.0, 0.01, true)
+            .unwrap()
+            .unwrap();
+        assert_eq!((l.block_steps, l.blocks, l.dimension()), (200, 10, 55));
+        // A long flight: 10 blocks by default.
+        let l = spec(None)
+            .turbulence_layout(300.0, 0.01, true)
+            .unwrap()
+            .unwrap();
+        assert_eq!((l.block_steps, l.blocks), (3000, 10));
+        // A last block cut short still counts: 2000 steps in blocks of 300.
+        let l = spec(Some(3.0))
+            .turbulence_layout(20.0, 0.01, true)
+            .unwrap()
+            .unwrap();
+        assert_eq!((l.block_steps, l.blocks), (300, 7));
+        assert_eq!(
+            spec(Some(0.0)).turbulence_layout(20.0, 0.01, true).unwrap(),
+            None
+        );
+        assert_eq!(
+            spec(None).turbulence_layout(20.0, 0.01, false).unwrap(),
+            None
+        );
+        for bad in [0.001, -1.0, f64::NAN] {
+            let e = spec(Some(bad))
+                .turbulence_layout(20.0, 0.01, true)
+                .unwrap_err();
+            assert_eq!(e.field, "rare_event.turbulence_block_s", "{bad}");
+        }
+    }
 
     #[test]
     fn count_pmf_of_each_distribution_matches_a_hand_count() {

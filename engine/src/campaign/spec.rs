@@ -8,7 +8,9 @@ pub use crate::campaign::dispersion::Dispersions;
 use crate::campaign::dispersion::{sampling_dim, DISPERSIONS, FIRST_ENTRIES};
 use crate::campaign::distribution::{Distribution, Range};
 pub use crate::campaign::rare_event::RareEventSpec;
-use crate::campaign::rare_event::{count_pmf, InputStratum, RarePlan, StratumFaults};
+use crate::campaign::rare_event::{
+    count_pmf, InputStratum, RarePlan, StratumFaults, TurbulenceLayout,
+};
 use crate::campaign::sampling::saltelli::SaltelliPlan;
 use crate::campaign::sampling::{run_seed, SamplingMethod, SamplingPlan};
 pub use crate::campaign::stopping::{StopRule, StopSpec};
@@ -19,6 +21,7 @@ use crate::control::outer::OuterLaw;
 use crate::control::report::{FlightOutcome, FlightReport};
 use crate::control::scenario::Scenario;
 use crate::faults::{FaultEvent, FlownFaults};
+use crate::wind::turbulence_inputs::TurbulenceInputs;
 
 /// A campaign, as read from TOML or JSON.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -374,6 +377,8 @@ pub struct Campaign {
     enumerated: Vec<Vec<usize>>,
     stop: Option<StopRule>,
     rare: Option<RarePlan>,
+    /// How a rare-event run's inputs hold the turbulence.
+    turbulence: Option<TurbulenceLayout>,
 }
 
 impl Campaign {
@@ -466,8 +471,18 @@ impl Campaign {
             enumerated,
             stop,
             rare: None,
+            turbulence: None,
         };
         if let Some(r) = &campaign.spec.rare_event {
+            let b = &campaign.base;
+            let turbulent = b.environment.wind.turbulence.is_enabled()
+                || campaign
+                    .spec
+                    .dispersions
+                    .slots()
+                    .any(|(e, d)| e.name == "turbulence_w20_m_s" && d.is_some());
+            campaign.turbulence =
+                r.turbulence_layout(b.duration_s, b.plant.turbulence_dt_s, turbulent)?;
             let plan = r.plan(campaign.spec.runs, campaign.input_strata())?;
             campaign.rare = Some(plan);
         }
@@ -486,6 +501,7 @@ impl Campaign {
         let with_dims = |probability, faults: StratumFaults| InputStratum {
             probability,
             dims: self.stratum_dims(&faults),
+            turbulence_inputs: self.turbulence.map_or(0, |t| t.dimension()),
             faults,
         };
         let Some(f) = &self.spec.faults else {
@@ -559,13 +575,14 @@ impl Campaign {
     /// Run `index` of a rare-event campaign or search: a stratum's faults
     /// and random inputs (`dims`, from [`Campaign::input_strata`]), its
     /// standard-normal coordinates `u` (one per dimension, mapped by Φ to
-    /// the unit coordinate a plain run would use) and flight seed `stream`.
+    /// the unit coordinate a plain run would use, then the turbulence's
+    /// inputs, [`crate::wind::turbulence_inputs`]) and flight seed `stream`.
     /// A pure function of its arguments: what a `rare_u` row and its
     /// `seed` and `rare_stratum` replay.
     ///
     /// # Panics
     ///
-    /// If `u.len() != dims.len()` (a caller bug).
+    /// If `u.len()` is not the stratum's dimension (a caller bug).
     pub fn run_rare(
         &self,
         index: u64,
@@ -574,12 +591,28 @@ impl Campaign {
         u: &[f64],
         stream: u64,
     ) -> RunPlan {
-        assert_eq!(u.len(), dims.len(), "the stratum has {} inputs", dims.len());
+        let turbulence_inputs = self.turbulence.map_or(0, |t| t.dimension());
+        assert_eq!(
+            u.len(),
+            dims.len() + turbulence_inputs,
+            "the stratum has {} + {turbulence_inputs} inputs",
+            dims.len()
+        );
         let mut x = vec![0.5; DISPERSIONS.len() + fault_dims(self.max_faults)];
         for (&d, &ui) in dims.iter().zip(u) {
             x[d] = crate::campaign::rare_event::unit_of(ui);
         }
-        self.build(index, index, None, &x, stream, Some(faults))
+        let mut plan = self.build(index, index, None, &x, stream, Some(faults));
+        if let Some(layout) = self.turbulence {
+            let turbulence = &mut plan.scenario.environment.wind.turbulence;
+            if turbulence.is_enabled() {
+                turbulence.inputs = Some(TurbulenceInputs::from_normals(
+                    &u[dims.len()..],
+                    layout.block_steps,
+                ));
+            }
+        }
+        plan
     }
 
     /// The `[stop]` rule, validated, if the campaign has one.
@@ -1270,6 +1303,7 @@ mod tests {
                 ", horizontal: HorizontalGust { amplitude_m_s: 0.0, from_deg: 0.0, onset_s: 0.0, duration_s: 0.0 }",
                 ", filter: None",
                 ", infeasible: Nominal",
+                ", inputs: None",
             ] {
                 text = text.replace(added, "");
             }

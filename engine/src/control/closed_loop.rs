@@ -101,10 +101,22 @@ impl FlightSetup {
     /// Flies the scenario with the paper's controller and `seed`; records a
     /// time series if asked.
     pub fn fly(&self, seed: u64, timeseries: Option<&mut Timeseries>) -> FlightReport {
+        self.fly_seeds(StreamSeeds::of(seed), timeseries)
+    }
+
+    /// [`Self::fly`] with each of the flight's random streams from its own
+    /// seed: `fly(s)` is `fly_seeds(StreamSeeds::of(s))`. Lets a study tell
+    /// which stream a flight's outcome depends on.
+    pub fn fly_seeds(
+        &self,
+        seeds: StreamSeeds,
+        timeseries: Option<&mut Timeseries>,
+    ) -> FlightReport {
         let mut controller = self
             .controller
-            .controller(&mut stream(seed, STREAM_CONTROLLER));
-        self.fly_with(&mut controller, seed, timeseries)
+            .controller(&mut stream(seeds.controller, STREAM_CONTROLLER));
+        self.loop_of()
+            .fly(&mut controller, seeds.turbulence, seeds.sensors, timeseries)
     }
 
     /// Flies the scenario with `controller` (fresh for this flight), stepped
@@ -116,6 +128,10 @@ impl FlightSetup {
         seed: u64,
         timeseries: Option<&mut Timeseries>,
     ) -> FlightReport {
+        self.loop_of().fly(controller, seed, seed, timeseries)
+    }
+
+    fn loop_of(&self) -> FlightLoop<'_> {
         FlightLoop {
             scenario: &self.scenario,
             plant: &self.plant,
@@ -124,6 +140,29 @@ impl FlightSetup {
             scoring_model: self.controller.nominal(),
             plant_steps_per_period: self.plant_steps_per_inner,
         }
-        .fly(controller, seed, timeseries)
+    }
+}
+
+/// The seeds of a flight's three random streams: the controller's ELM draws,
+/// the turbulence, and the sensor noise. A flight with seed `s` uses `s` for
+/// all three (each its own ChaCha8 stream id).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StreamSeeds {
+    /// The controller's draws (the ELM centres and widths, §4).
+    pub controller: u64,
+    /// The Dryden turbulence.
+    pub turbulence: u64,
+    /// The sensor noise.
+    pub sensors: u64,
+}
+
+impl StreamSeeds {
+    /// The streams of the flight with seed `seed`.
+    pub fn of(seed: u64) -> Self {
+        Self {
+            controller: seed,
+            turbulence: seed,
+            sensors: seed,
+        }
     }
 }

@@ -50,18 +50,20 @@ pub(crate) struct FlightLoop<'a> {
 impl FlightLoop<'_> {
     /// Flies `controller` from trimmed hover at the trajectory's first point
     /// for the scenario's duration (or until the plant leaves flight) with
-    /// the turbulence and sensor noise of `seed`; records a time series if asked.
+    /// the turbulence of `turbulence_seed` and the sensor noise of
+    /// `sensor_seed`; records a time series if asked.
     pub(crate) fn fly<C: Controller + ?Sized>(
         &self,
         controller: &mut C,
-        seed: u64,
+        turbulence_seed: u64,
+        sensor_seed: u64,
         mut timeseries: Option<&mut Timeseries>,
     ) -> FlightReport {
         let sc = self.scenario;
         let plant = self.plant;
         let n = plant.vehicle.rotor_count();
-        let mut turbulence_rng = stream(seed, STREAM_TURBULENCE);
-        let mut sensor_rng = stream(seed, STREAM_SENSORS);
+        let mut turbulence_rng = stream(turbulence_seed, STREAM_TURBULENCE);
+        let mut sensor_rng = stream(sensor_seed, STREAM_SENSORS);
         let env = &sc.environment;
 
         let start = self.trajectory.start();

@@ -46,6 +46,7 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::turbulence_inputs::{Bridge, TurbulenceInputs};
 use super::{toward_unit_ned, M_PER_FT};
 use crate::config_error::{finite, non_negative};
 use crate::ConfigError;
@@ -72,6 +73,10 @@ pub struct Turbulence {
     /// Direction the turbulence's mean wind comes FROM (degrees clockwise
     /// from north): orients the u, v axes.
     pub from_deg: f64,
+    /// The given slow part of the noise (a rare-event run's inputs;
+    /// [`TurbulenceInputs`]); absent: all of it from the stream.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inputs: Option<TurbulenceInputs>,
 }
 
 impl Turbulence {
@@ -138,30 +143,38 @@ pub struct TurbulenceState {
     v: [f64; 2],
     /// Second-order w filter.
     w: [f64; 2],
+    /// Where the given noise stands ([`Turbulence::inputs`]).
+    bridge: Bridge,
 }
 
 impl TurbulenceState {
     /// A state drawn from the stationary distribution (N(0, I) for the
     /// normalised states, whatever the height and airspeed), so the
     /// turbulence has its full intensity from t = 0. Draws five normals from
-    /// `rng`, or nothing when turbulence is off.
+    /// `rng` (or takes the given ones, [`Turbulence::inputs`]), or nothing
+    /// when turbulence is off.
     pub fn stationary<R: Rng + ?Sized>(cfg: &Turbulence, rng: &mut R) -> Self {
         if !cfg.is_enabled() {
             return Self::default();
         }
-        let mut n = || -> f64 { StandardNormal.sample(rng) };
+        let n: [f64; 5] = match &cfg.inputs {
+            Some(given) => given.initial,
+            None => std::array::from_fn(|_| StandardNormal.sample(rng)),
+        };
         Self {
-            u: n(),
-            v: [n(), n()],
-            w: [n(), n()],
+            u: n[0],
+            v: [n[1], n[2]],
+            w: [n[3], n[4]],
+            bridge: Bridge::default(),
         }
     }
 
     /// Advances the Dryden filters by `dt` (s) at `height_agl_m` (m above
     /// ground) and airspeed `airspeed_m_s` (m/s, floored at 1 m/s), with the
     /// exact discretisation of the module docs. Draws five standard normals
-    /// from `rng` (u, v1, v2, w1, w2); draws nothing and does nothing when
-    /// turbulence is off or `dt` is not > 0.
+    /// from `rng` (u, v1, v2, w1, w2), conditioned on the given block sums
+    /// when there are [`Turbulence::inputs`]; draws nothing and does nothing
+    /// when turbulence is off or `dt` is not > 0.
     pub fn step<R: Rng + ?Sized>(
         &mut self,
         cfg: &Turbulence,
@@ -178,13 +191,17 @@ impl TurbulenceState {
         let r_uv = distance_m / s.l_u; // L_v = L_u
         let r_w = distance_m / s.l_w;
 
+        let n: [f64; 5] = match &cfg.inputs {
+            Some(given) => self.bridge.next(given, rng),
+            None => std::array::from_fn(|_| StandardNormal.sample(rng)),
+        };
+
         // First order: s ← e^{−r} s + √(1 − e^{−2r}) n.
         let decay_uv = (-r_uv).exp();
-        let n_u: f64 = StandardNormal.sample(rng);
-        self.u = decay_uv * self.u + (-(-2.0 * r_uv).exp_m1()).sqrt() * n_u;
+        self.u = decay_uv * self.u + (-(-2.0 * r_uv).exp_m1()).sqrt() * n[0];
 
-        self.v = SecondOrderStep::new(r_uv, decay_uv).advance(self.v, rng);
-        self.w = SecondOrderStep::new(r_w, (-r_w).exp()).advance(self.w, rng);
+        self.v = SecondOrderStep::new(r_uv, decay_uv).advance(self.v, n[1], n[2]);
+        self.w = SecondOrderStep::new(r_w, (-r_w).exp()).advance(self.w, n[3], n[4]);
     }
 
     /// The current turbulence velocity in NED (m/s) at `height_agl_m` (m
@@ -251,10 +268,8 @@ impl SecondOrderStep {
         }
     }
 
-    /// `A s + L n` with n two standard normals drawn from `rng`.
-    fn advance<R: Rng + ?Sized>(&self, s: [f64; 2], rng: &mut R) -> [f64; 2] {
-        let n1: f64 = StandardNormal.sample(rng);
-        let n2: f64 = StandardNormal.sample(rng);
+    /// `A s + L n` with n = (n1, n2) two standard normals.
+    fn advance(&self, s: [f64; 2], n1: f64, n2: f64) -> [f64; 2] {
         let r = self.r;
         [
             self.decay * ((1.0 + r) * s[0] + r * s[1]) + self.l11 * n1,
@@ -290,6 +305,7 @@ mod tests {
     const PAPER: Turbulence = Turbulence {
         w20_m_s: 10.0,
         from_deg: 10.0,
+        inputs: None,
     };
 
     #[test]
@@ -458,6 +474,7 @@ mod tests {
         let off = Turbulence {
             w20_m_s: 0.0,
             from_deg: 10.0,
+            inputs: None,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut state = TurbulenceState::stationary(&off, &mut rng);
@@ -481,6 +498,40 @@ mod tests {
     }
 
     #[test]
+    fn given_inputs_set_the_initial_state_and_the_block_sums() {
+        use crate::wind::turbulence_inputs::TurbulenceInputs;
+        let z: Vec<f64> = (0..TurbulenceInputs::dimension(2))
+            .map(|i| 0.3 * i as f64 - 1.0)
+            .collect();
+        let cfg = Turbulence {
+            inputs: Some(TurbulenceInputs::from_normals(&z, 3)),
+            ..PAPER
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let s0 = TurbulenceState::stationary(&cfg, &mut rng);
+        assert_eq!([s0.u, s0.v[0], s0.v[1], s0.w[0], s0.w[1]], z[..5]);
+        // The first-order filter's noise over block 0 sums to √3 z_5 (u's
+        // input of block 0): recover each step's noise from the state's update.
+        let (h, v, dt) = (100.0, 5.0, 0.01);
+        let r = v * dt / scales(10.0, h).l_u;
+        let (a, b) = ((-r).exp(), (-(-2.0 * r).exp_m1()).sqrt());
+        for seed in [2, 3] {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut s = s0.clone();
+            let mut sum = 0.0;
+            for _ in 0..3 {
+                let before = s.u;
+                s.step(&cfg, h, v, dt, &mut rng);
+                sum += (s.u - a * before) / b;
+            }
+            assert!(
+                (sum - 3f64.sqrt() * z[5]).abs() < 1e-9,
+                "seed {seed}: {sum}"
+            );
+        }
+    }
+
+    #[test]
     fn same_seed_same_turbulence() {
         let run = |seed| {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -499,6 +550,7 @@ mod tests {
         let cfg = Turbulence {
             w20_m_s: 10.0,
             from_deg: 0.0,
+            inputs: None,
         };
         let s = scales(10.0, 100.0);
         // From the north: u along the flow = south (−x), v to its right = west (−y).
@@ -534,11 +586,13 @@ mod tests {
         let cfg = Turbulence {
             w20_m_s: 10.0,
             from_deg: 90.0,
+            inputs: None,
         };
         let state = TurbulenceState {
             u: 1.0,
             v: [2.0, 0.0],
             w: [0.0; 2],
+            bridge: Bridge::default(),
         };
         let v = state.velocity_ned(&cfg, 100.0);
         let expected = Vector3::new(s.sigma_v, -s.sigma_u, 0.0);
@@ -581,6 +635,7 @@ mod tests {
         let err = Turbulence {
             w20_m_s: -1.0,
             from_deg: 0.0,
+            inputs: None,
         }
         .validate()
         .unwrap_err();
@@ -589,6 +644,7 @@ mod tests {
         let err = Turbulence {
             w20_m_s: f64::NAN,
             from_deg: 0.0,
+            inputs: None,
         }
         .validate()
         .unwrap_err();
@@ -597,6 +653,7 @@ mod tests {
         let err = Turbulence {
             w20_m_s: 1.0,
             from_deg: f64::NAN,
+            inputs: None,
         }
         .validate()
         .unwrap_err();

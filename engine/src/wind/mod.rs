@@ -40,6 +40,7 @@
 pub mod dryden;
 pub mod gust;
 pub mod shear;
+pub mod turbulence_inputs;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -112,6 +113,7 @@ impl WindConfig {
             turbulence: Turbulence {
                 w20_m_s: 10.0,
                 from_deg: 10.0,
+                inputs: None,
             },
         }
     }

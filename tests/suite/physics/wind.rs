@@ -117,6 +117,7 @@ fn check_dryden_statistics(dt: f64) {
     let cfg = Turbulence {
         w20_m_s: w20,
         from_deg: 10.0,
+        inputs: None,
     };
 
     let (sigma_uv, sigma_w, l_uv, l_w) = mil_f_8785c(w20, height_m);

@@ -174,6 +174,32 @@ pub fn complete_parts(dir: &Path) -> usize {
     })
 }
 
+/// Starts `gauntlet ARGS` (a campaign writing into `dir`) and returns it
+/// once `dir` holds `parts` complete parts, for a test to kill it there.
+/// Panics if it exits first: a run that ended without them never writes them.
+pub fn spawn_until_parts(args: &[&str], dir: &Path, parts: usize) -> std::process::Child {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_until(
+        Duration::from_secs(120),
+        &format!("{parts} complete part(s) in {}", dir.display()),
+        || {
+            if complete_parts(dir) >= parts {
+                return true;
+            }
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("gauntlet {args:?} exited ({status}) before writing {parts} part(s)");
+            }
+            false
+        },
+    );
+    child
+}
+
 /// Every row of a campaign directory's parts as JSON (f64 as bits), sorted
 /// by run index, without the wall time (which is not reproducible).
 pub fn rows(dir: &Path) -> Vec<serde_json::Value> {
