@@ -1,14 +1,21 @@
 //! `GET /v1/campaigns/{candidate}/compare?baseline={id}[&gate=NAME][&alpha=A]`,
 //! or `?variants=A,B` for two variants of one crossed campaign: the same
-//! comparison as `gauntlet compare --json` (gauntlet-reports' `compare`),
-//! over the parts written so far.
+//! comparison as `gauntlet compare --json` (gauntlet-reports'
+//! `compare_estimates`), over the parts written so far. A `[rare_event]`
+//! side is compared by its estimator's failure probability, its
+//! estimators replayed from the parts as `/stats` replays them.
 
+use std::path::Path;
 use std::sync::Arc;
 
 use axum::extract::State;
 use axum::Json;
-use gauntlet_campaign::store::CampaignDir;
-use gauntlet_reports::compare::{compare as compare_campaigns, CompareError, Gate, Side};
+use gauntlet_campaign::rare_run::RareReport;
+use gauntlet_campaign::spec_file::open_campaign;
+use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
+use gauntlet_reports::compare::{
+    compare_estimates, CompareError, EstimatedSide, Gate, RareSummary, Side,
+};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
@@ -65,6 +72,65 @@ fn gate(app: &AppState, name: Option<&str>) -> Result<Gate, ApiError> {
         .map_err(|e| ApiError::unprocessable("invalid_gate", format!("gates/{name}.toml: {e}")))
 }
 
+/// A campaign as a comparison side: its campaign.json, its complete parts
+/// and, for a `[rare_event]` campaign, its estimator's report replayed from
+/// them. Blocking (reads every part of a rare-event campaign).
+pub(crate) struct Opened {
+    pub(crate) meta: CampaignMeta,
+    pub(crate) parts: Vec<std::path::PathBuf>,
+    pub(crate) rare: Option<RareSummary>,
+}
+
+impl Opened {
+    pub(crate) fn open(dir: &Path) -> Result<Self, ApiError> {
+        let (d, meta) = CampaignDir::open(dir)?;
+        let rare = match meta.spec.rare_event {
+            Some(_) => Some(rare_summary(dir).map_err(ApiError::internal)?),
+            None => None,
+        };
+        Ok(Opened {
+            parts: d.parts()?,
+            meta,
+            rare,
+        })
+    }
+
+    /// This campaign as a whole (no variant).
+    pub(crate) fn side(&self) -> EstimatedSide<'_> {
+        EstimatedSide {
+            side: Side {
+                label: &self.meta.id,
+                spec: &self.meta.spec,
+                parts: &self.parts,
+                variant: None,
+            },
+            rare: self.rare.as_ref(),
+        }
+    }
+}
+
+/// A `[rare_event]` campaign's estimate in gauntlet-reports' terms: the
+/// `rare_event` object `/stats` answers with.
+pub(crate) fn rare_summary(dir: &Path) -> anyhow::Result<RareSummary> {
+    let (d, _, campaign) = open_campaign(dir)?;
+    let report = RareReport::from_dir(&campaign, &d)?;
+    Ok(serde_json::from_value(serde_json::to_value(&report)?)?)
+}
+
+/// A comparison that could not be made as its HTTP error (also the
+/// report's, with a baseline).
+pub(crate) fn compare_error(e: CompareError) -> ApiError {
+    match e {
+        CompareError::Unreadable { .. } | CompareError::Polars { .. } => ApiError::internal(e),
+        CompareError::Empty { .. } => ApiError::conflict(e.to_string()),
+        CompareError::Incomparable { .. } => ApiError::unprocessable("incomparable", e.to_string()),
+        CompareError::RareEvent { .. } => {
+            ApiError::bad_request("rare_event_campaign", e.to_string())
+        }
+        _ => ApiError::bad_request("bad_query", e.to_string()),
+    }
+}
+
 pub(crate) async fn compare(
     State(app): State<Arc<AppState>>,
     ApiPath(id): ApiPath<String>,
@@ -80,22 +146,13 @@ pub(crate) async fn compare(
         }
         gate.alpha = alpha;
     }
-    let candidate = app.fresh_entry(&id).await?;
-    let (cdir, cmeta) = CampaignDir::open(&candidate.dir)?;
-    refuse_rare(&cmeta)?;
-    let cparts = cdir.parts()?;
+    let candidate = app.fresh_entry(&id).await?.dir;
     let result = match (&q.baseline, &q.variants) {
         (Some(b), None) => {
-            let baseline = app.fresh_entry(b).await?;
-            let (bdir, bmeta) = CampaignDir::open(&baseline.dir)?;
-            refuse_rare(&bmeta)?;
-            let bparts = bdir.parts()?;
+            let baseline = app.fresh_entry(b).await?.dir;
             tokio::task::spawn_blocking(move || {
-                compare_campaigns(
-                    Side { label: &bmeta.id, spec: &bmeta.spec, parts: &bparts, variant: None },
-                    Side { label: &cmeta.id, spec: &cmeta.spec, parts: &cparts, variant: None },
-                    &gate,
-                )
+                let (b, c) = (Opened::open(&baseline)?, Opened::open(&candidate)?);
+                compare_estimates(b.side(), c.side(), &gate).map_err(compare_error)
             })
             .await
         }
@@ -108,12 +165,13 @@ pub(crate) async fn compare(
                     ApiError::bad_request("bad_query", format!("variants: `{v}`: give two variant names, BASELINE,CANDIDATE"))
                 })?;
             tokio::task::spawn_blocking(move || {
-                let (spec, parts) = (&cmeta.spec, &cparts);
-                compare_campaigns(
-                    Side { label: &base, spec, parts, variant: Some(&base) },
-                    Side { label: &cand, spec, parts, variant: Some(&cand) },
-                    &gate,
-                )
+                let c = Opened::open(&candidate)?;
+                let (whole, base, cand) = (c.side(), base.as_str(), cand.as_str());
+                let side = |v| EstimatedSide {
+                    side: Side { label: v, variant: Some(v), ..whole.side },
+                    ..whole
+                };
+                compare_estimates(side(base), side(cand), &gate).map_err(compare_error)
             })
             .await
         }
@@ -125,19 +183,7 @@ pub(crate) async fn compare(
         }
     }
     .map_err(ApiError::internal)?;
-    let comparison = result.map_err(|e| match e {
-        CompareError::Unreadable { .. } | CompareError::Polars { .. } => ApiError::internal(e),
-        CompareError::Empty { .. } => ApiError::conflict(e.to_string()),
-        CompareError::Incomparable { .. } => ApiError::unprocessable("incomparable", e.to_string()),
-        _ => ApiError::bad_request("bad_query", e.to_string()),
-    })?;
-    let mut v = serde_json::to_value(&comparison).map_err(ApiError::internal)?;
+    let mut v = serde_json::to_value(&result?).map_err(ApiError::internal)?;
     v["campaign"] = json!(id);
     Ok(Json(v))
-}
-
-/// 400 for a `[rare_event]` campaign: the comparison's tests assume i.i.d. runs.
-pub(crate) fn refuse_rare(meta: &gauntlet_campaign::store::CampaignMeta) -> Result<(), ApiError> {
-    gauntlet_campaign::rare_run::refuse_iid(&meta.spec, &meta.id, "a comparison")
-        .map_err(|e| ApiError::bad_request("rare_event_campaign", e.to_string()))
 }

@@ -3,7 +3,9 @@
 //! `report`, without re-flights so it answers quickly), and `GET /`, a
 //! server-rendered list of the campaigns with their status, progress and
 //! report links, refreshing itself while one is queued or running. Both
-//! behind the same bearer token as the rest of the API.
+//! behind the same bearer token as the rest of the API. A `[rare_event]`
+//! campaign's report is its estimator's (replayed from the parts, as
+//! `/stats` replays it), and a comparison with it is by failure probability.
 
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -12,8 +14,7 @@ use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use gauntlet_campaign::spec_file::open_campaign;
-use gauntlet_campaign::store::CampaignDir;
-use gauntlet_reports::compare::{CompareError, Gate};
+use gauntlet_reports::compare::Gate;
 use gauntlet_reports::report::{self, format::esc, Against, ReportError, ReportRequest};
 use serde::Deserialize;
 use serde_json::Value;
@@ -42,28 +43,29 @@ pub(crate) async fn report(
     ApiQuery(q): ApiQuery<ReportParams>,
 ) -> Result<Response, ApiError> {
     let e = app.fresh_entry(&id).await?;
-    crate::compare::refuse_rare(&*app.meta(&e)?)?;
     let stop = app.stop_record(&e)?;
     let baseline = match q.baseline.as_deref() {
-        Some(b) => {
-            let be = app.fresh_entry(b).await?;
-            let (bdir, bmeta) = CampaignDir::open(&be.dir)?;
-            crate::compare::refuse_rare(&bmeta)?;
-            let bparts = bdir.parts()?;
-            Some((bmeta, bparts))
-        }
+        Some(b) => Some(app.fresh_entry(b).await?.dir),
         None => None,
     };
     let (dir, status) = (e.dir.clone(), e.status);
     let html = tokio::task::spawn_blocking(move || -> Result<String, ApiError> {
         let (cdir, meta, campaign) = open_campaign(&dir).map_err(ApiError::internal)?;
         let parts = cdir.parts()?;
+        let rare = match meta.spec.rare_event {
+            Some(_) => Some(crate::compare::rare_summary(&dir).map_err(ApiError::internal)?),
+            None => None,
+        };
+        let baseline = baseline
+            .map(|b| crate::compare::Opened::open(&b))
+            .transpose()?;
         let gate = Gate::default_gate();
         let against = match &baseline {
-            Some((m, p)) => Against::Baseline {
-                label: &m.id,
-                spec: &m.spec,
-                parts: p,
+            Some(b) => Against::Baseline {
+                label: &b.meta.id,
+                spec: &b.meta.spec,
+                parts: &b.parts,
+                rare: b.rare.as_ref(),
             },
             None => Against::Nothing,
         };
@@ -81,6 +83,8 @@ pub(crate) async fn report(
             worst: WORST,
             worst_by: "rrmse_pos_pct",
             progress: &|_: &str| {},
+            rare: rare.as_ref(),
+            replay_dir: None,
         };
         let prepared = report::prepare(&request).map_err(report_error)?;
         report::render(&prepared, &[]).map_err(report_error)
@@ -94,14 +98,7 @@ pub(crate) async fn report(
 /// the comparison's.
 fn report_error(e: ReportError) -> ApiError {
     match e {
-        ReportError::Compare(c) => match c {
-            CompareError::Unreadable { .. } | CompareError::Polars { .. } => ApiError::internal(c),
-            CompareError::Empty { .. } => ApiError::conflict(c.to_string()),
-            CompareError::Incomparable { .. } => {
-                ApiError::unprocessable("incomparable", c.to_string())
-            }
-            _ => ApiError::bad_request("bad_query", c.to_string()),
-        },
+        ReportError::Compare(c) => crate::compare::compare_error(c),
         ReportError::Request(m) => ApiError::bad_request("bad_query", m),
         other => ApiError::internal(other),
     }

@@ -1,12 +1,20 @@
 //! `gauntlet compare`: the nightly regression gate. Exit status 0 = no
 //! regression, 1 = regression (or inconclusive, unless allowed), 2 = error.
+//!
+//! A `[rare_event]` side is compared by its estimator's failure
+//! probability (gauntlet-reports' `compare_estimates`): its estimators are
+//! replayed from the parts here, as `campaign summary` replays them.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::Args;
+use gauntlet_campaign::rare_run::RareReport;
+use gauntlet_campaign::spec_file::open_campaign;
 use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
-use gauntlet_reports::compare::{compare, markdown, Gate, Side, Verdict};
+use gauntlet_reports::compare::{
+    compare_estimates, markdown, EstimatedSide, Gate, RareSummary, Side, Verdict,
+};
 
 #[derive(Debug, Args)]
 pub struct CompareArgs {
@@ -33,9 +41,58 @@ pub struct CompareArgs {
     allow_inconclusive: bool,
 }
 
-/// Runs the comparison; the exit status is the verdict's.
-pub fn run(a: CompareArgs) -> anyhow::Result<u8> {
-    let mut gate = match &a.gate {
+/// An opened side: its campaign.json, complete parts and, for a
+/// `[rare_event]` campaign, its estimator's report.
+pub(crate) struct Opened {
+    pub meta: CampaignMeta,
+    pub parts: Vec<PathBuf>,
+    pub rare: Option<RareSummary>,
+}
+
+impl Opened {
+    /// The whole campaign as a side (no variant).
+    pub fn side(&self) -> EstimatedSide<'_> {
+        EstimatedSide {
+            side: Side {
+                label: &self.meta.id,
+                spec: &self.meta.spec,
+                parts: &self.parts,
+                variant: None,
+            },
+            rare: self.rare.as_ref(),
+        }
+    }
+}
+
+/// A `[rare_event]` campaign's estimate, replayed from its parts (as
+/// `campaign summary` does), in the terms of gauntlet-reports: the JSON of
+/// `campaign summary --json`'s `rare_event`.
+pub(crate) fn rare_summary(root: &Path) -> anyhow::Result<RareSummary> {
+    let (d, _, campaign) = open_campaign(root)?;
+    let report = RareReport::from_dir(&campaign, &d)
+        .with_context(|| format!("replaying the estimators of {}", root.display()))?;
+    Ok(serde_json::from_value(serde_json::to_value(&report)?)?)
+}
+
+/// Opens a campaign directory (or bucket prefix) as a comparison side.
+pub(crate) fn open_side(dir: &Path) -> anyhow::Result<Opened> {
+    let root = gauntlet_remote::readable_dir(dir)?;
+    let (d, meta) = CampaignDir::open(&root)
+        .with_context(|| format!("{} is not a campaign directory", dir.display()))?;
+    let rare = match meta.spec.rare_event {
+        Some(_) => Some(rare_summary(&root)?),
+        None => None,
+    };
+    Ok(Opened {
+        parts: d.parts()?,
+        meta,
+        rare,
+    })
+}
+
+/// The gate of `--gate` (or the default) with `--alpha` applied.
+pub(crate) fn load_gate(path: Option<&Path>, alpha: Option<f64>) -> anyhow::Result<Gate> {
+    let mut gate = match path {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading the gate file {}", path.display()))?;
@@ -43,18 +100,18 @@ pub fn run(a: CompareArgs) -> anyhow::Result<u8> {
         }
         None => Gate::default_gate(),
     };
-    if let Some(alpha) = a.alpha {
+    if let Some(alpha) = alpha {
         if !(0.0 < alpha && alpha < 1.0) {
             bail!("--alpha {alpha}: must be in (0, 1)");
         }
         gate.alpha = alpha;
     }
-    let open = |dir: &Path| -> anyhow::Result<(CampaignMeta, Vec<PathBuf>)> {
-        let (d, meta) = CampaignDir::open(&gauntlet_remote::readable_dir(dir)?)
-            .with_context(|| format!("{} is not a campaign directory", dir.display()))?;
-        gauntlet_campaign::rare_run::refuse_iid(&meta.spec, &meta.id, "gauntlet compare")?;
-        Ok((meta, d.parts()?))
-    };
+    Ok(gate)
+}
+
+/// Runs the comparison; the exit status is the verdict's.
+pub fn run(a: CompareArgs) -> anyhow::Result<u8> {
+    let gate = load_gate(a.gate.as_deref(), a.alpha)?;
     let comparison = match (&a.variants, a.dirs.as_slice()) {
         (Some(v), [dir]) => {
             let (base, cand) = v
@@ -63,34 +120,22 @@ pub fn run(a: CompareArgs) -> anyhow::Result<u8> {
                 .with_context(|| {
                     format!("--variants {v:?}: give two variant names, BASELINE,CANDIDATE")
                 })?;
-            let (meta, parts) = open(dir)?;
-            let side = |label, variant| Side {
-                label,
-                spec: &meta.spec,
-                parts: &parts,
-                variant: Some(variant),
+            let o = open_side(dir)?;
+            let whole = o.side();
+            let side = |v| EstimatedSide {
+                side: Side {
+                    label: v,
+                    variant: Some(v),
+                    ..whole.side
+                },
+                ..whole
             };
-            compare(side(base, base), side(cand, cand), &gate)?
+            compare_estimates(side(base), side(cand), &gate)?
         }
         (Some(_), _) => bail!("--variants compares two variants of one campaign: give one DIR"),
         (None, [b, c]) => {
-            let (mb, pb) = open(b)?;
-            let (mc, pc) = open(c)?;
-            compare(
-                Side {
-                    label: &mb.id,
-                    spec: &mb.spec,
-                    parts: &pb,
-                    variant: None,
-                },
-                Side {
-                    label: &mc.id,
-                    spec: &mc.spec,
-                    parts: &pc,
-                    variant: None,
-                },
-                &gate,
-            )?
+            let (ob, oc) = (open_side(b)?, open_side(c)?);
+            compare_estimates(ob.side(), oc.side(), &gate)?
         }
         (None, _) => bail!("give BASELINE_DIR CANDIDATE_DIR, or one DIR with --variants A,B"),
     };

@@ -5,18 +5,23 @@
 //! numbers and plots are `gauntlet_reports::report`'s; this module opens
 //! the directories, re-flies the worst runs (the reports crate does not
 //! fly) and writes the file, with a progress line on stderr.
+//!
+//! A `[rare_event]` campaign gets its estimator's report instead (replayed
+//! from the parts here, as `campaign summary` does): the estimate, strata,
+//! levels, margins by level and its failing runs, the lowest-margin ones
+//! re-flown from their rows.
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use gauntlet_campaign::flight::{fly_run, Record};
+use gauntlet_campaign::flight::{fly_stored_run, Record};
 use gauntlet_campaign::spec_file::open_campaign;
-use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
-use gauntlet_reports::compare::Gate;
 use gauntlet_reports::report::{self, format::bytes_text, Against, Replay, ReportRequest};
+
+use super::compare::{load_gate, open_side, rare_summary};
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
@@ -69,32 +74,25 @@ impl Progress {
     }
 }
 
-fn open_dir(dir: &Path) -> anyhow::Result<(CampaignMeta, Vec<PathBuf>)> {
-    let (d, meta) = CampaignDir::open(&gauntlet_remote::readable_dir(dir)?)
-        .with_context(|| format!("{} is not a campaign directory", dir.display()))?;
-    gauntlet_campaign::rare_run::refuse_iid(&meta.spec, &meta.id, "gauntlet report")?;
-    Ok((meta, d.parts()?))
-}
-
 pub fn run(a: ReportArgs) -> anyhow::Result<()> {
     let progress = Progress {
         started: Instant::now(),
         tty: std::io::stderr().is_terminal(),
     };
     let say = |s: &str| progress.say(s);
-    let (dir, meta, campaign) = open_campaign(&gauntlet_remote::readable_dir(&a.dir)?)
+    let root = gauntlet_remote::readable_dir(&a.dir)?;
+    let (dir, meta, campaign) = open_campaign(&root)
         .with_context(|| format!("{} is not a campaign directory", a.dir.display()))?;
-    gauntlet_campaign::rare_run::refuse_iid(&meta.spec, &meta.id, "gauntlet report")?;
     let parts = dir.parts()?;
-    let gate = match &a.gate {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading the gate file {}", path.display()))?;
-            Gate::parse(&text).with_context(|| format!("gate file {}", path.display()))?
+    let rare = match meta.spec.rare_event {
+        Some(_) => {
+            say("replaying the estimators");
+            Some(rare_summary(&root)?)
         }
-        None => Gate::default_gate(),
+        None => None,
     };
-    let baseline = a.baseline.as_deref().map(open_dir).transpose()?;
+    let gate = load_gate(a.gate.as_deref(), None)?;
+    let baseline = a.baseline.as_deref().map(open_side).transpose()?;
     let variants = match &a.variants {
         None => None,
         Some(v) => Some(
@@ -106,10 +104,11 @@ pub fn run(a: ReportArgs) -> anyhow::Result<()> {
         ),
     };
     let against = match (&baseline, variants) {
-        (Some((m, p)), None) => Against::Baseline {
-            label: &m.id,
-            spec: &m.spec,
-            parts: p,
+        (Some(b), None) => Against::Baseline {
+            label: &b.meta.id,
+            spec: &b.meta.spec,
+            parts: &b.parts,
+            rare: b.rare.as_ref(),
         },
         (None, Some((baseline, candidate))) => Against::Variants {
             baseline,
@@ -118,6 +117,7 @@ pub fn run(a: ReportArgs) -> anyhow::Result<()> {
         (None, None) => Against::Nothing,
         (Some(_), Some(_)) => bail!("give --baseline or --variants, not both"),
     };
+    let replay_dir = a.dir.display().to_string();
     let request = ReportRequest {
         id: &meta.id,
         status: meta.status.as_str(),
@@ -132,6 +132,8 @@ pub fn run(a: ReportArgs) -> anyhow::Result<()> {
         worst: a.worst,
         worst_by: &a.worst_by,
         progress: &say,
+        rare: rare.as_ref(),
+        replay_dir: Some(&replay_dir),
     };
     let prepared =
         report::prepare(&request).with_context(|| format!("reporting on {}", a.dir.display()))?;
@@ -147,7 +149,9 @@ pub fn run(a: ReportArgs) -> anyhow::Result<()> {
                 worst.len()
             ));
             let start = Instant::now();
-            let replay = match fly_run(&campaign, w.run_index, Record::Timeseries) {
+            // From the stored row for a rare-event run (its point and
+            // stream), from the index for a plain one.
+            let replay = match fly_stored_run(&campaign, &dir, w.run_index, Record::Timeseries) {
                 Ok(flight) => {
                     let stored = dir.row(w.run_index).ok().flatten();
                     let identical = stored

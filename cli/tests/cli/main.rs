@@ -7,6 +7,7 @@ mod bench;
 mod browser;
 mod campaign;
 mod compare;
+mod compare_rare;
 mod examples;
 mod fly;
 mod k8s;

@@ -141,7 +141,8 @@ fn a_subset_simulation_campaign_reports_its_estimate_and_refuses_iid_statistics(
         );
         assert_eq!(ours["runs"], theirs["runs"]);
     }
-    // Statistics that assume i.i.d. runs refuse it, exit code 2.
+    // Statistics that assume i.i.d. runs refuse it, exit code 2 (compare
+    // and report present its estimate instead: cli/tests/cli/compare_rare.rs).
     for args in [
         vec![
             "campaign",
@@ -150,9 +151,7 @@ fn a_subset_simulation_campaign_reports_its_estimate_and_refuses_iid_statistics(
             "--by",
             "fault_count",
         ],
-        vec!["compare", dir.to_str().unwrap(), dir.to_str().unwrap()],
         vec!["campaign", "sensitivity", dir.to_str().unwrap()],
-        vec!["report", dir.to_str().unwrap(), "--no-replay"],
     ] {
         let out = gauntlet(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));

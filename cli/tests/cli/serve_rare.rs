@@ -1,8 +1,8 @@
 //! A `[rare_event]` campaign on the HTTP service (issue #18): submitted and
 //! flown like any campaign, `/stats` presents its estimator's p_fail by
 //! stratum (recomputed here from the Parquet by scripts/rare_estimate.py),
-//! and what assumes i.i.d. runs answers 400: `/stats?by=`, `/compare`,
-//! `/report`.
+//! `/compare` and `/report` present it by that estimate, and what assumes
+//! i.i.d. runs answers 400: `/stats?by=`, `/compare?variants=`.
 
 use std::time::Duration;
 
@@ -52,10 +52,33 @@ fn a_rare_event_campaign_is_served_by_its_estimate_and_refused_by_iid_statistics
         outside["strata"][0]["p"].as_f64().unwrap(),
     );
     assert!((a - b).abs() <= 1e-12 * a.abs(), "/stats {a} vs script {b}");
+    // Compared with itself by its estimate: ratio 1, no i.i.d. test.
+    let c = server.json(&format!("/v1/campaigns/{id}/compare?baseline={id}"));
+    let f = &c["failure_probability"];
+    assert_eq!(f["baseline"]["p"], r["p_fail"], "{c}");
+    assert_eq!(f["candidate"]["p"], r["p_fail"]);
+    assert_eq!(c["tests"], serde_json::json!([]));
+    assert_ne!(c["verdict"], "regression");
+    if r["uninformative_probability"] == 0.0 {
+        assert_eq!(f["ratio_test"]["ratio"], 1.0, "{c}");
+    }
+    // The report presents the estimate.
+    let (status, body) = server.get(&format!("/v1/campaigns/{id}/report"));
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
+    let html = String::from_utf8(body).unwrap();
+    assert!(html.contains("rare-event campaign"), "{html}");
+    if let Some(p) = r["p_fail"]
+        .as_f64()
+        .filter(|_| r["uninformative_probability"] == 0.0)
+    {
+        assert!(
+            html.contains(&format!("{p:.3e}")),
+            "p̂ {p:.3e} not in the report"
+        );
+    }
     for path in [
         format!("/v1/campaigns/{id}/stats?by=fault_count"),
-        format!("/v1/campaigns/{id}/compare?baseline={id}"),
-        format!("/v1/campaigns/{id}/report"),
+        format!("/v1/campaigns/{id}/compare?variants=a,b"),
     ] {
         let (status, body) = server.get(&path);
         assert_eq!(status, 400, "{path}: {}", String::from_utf8_lossy(&body));

@@ -67,6 +67,19 @@ pub enum CompareError {
         /// What is wrong and what is allowed.
         message: String,
     },
+    /// A side cannot be compared as asked because of what it is: a
+    /// `[rare_event]` campaign without its estimator's report, or asked for
+    /// a variant, or given to the i.i.d. tests; a plain side given a
+    /// rare-event report, or mixing variants against a rare-event side.
+    #[error("the {side} `{label}` {message}")]
+    RareEvent {
+        /// `baseline` or `candidate`.
+        side: String,
+        /// Its label.
+        label: String,
+        /// What it is and what to do instead.
+        message: String,
+    },
     /// A test could not be computed (e.g. a sample too large for it).
     #[error("{metric}: {message}")]
     Statistics {

@@ -89,6 +89,12 @@ pub struct Gate {
     /// Metric column → its direction and margin, in the run schema's column
     /// order (a TOML table has no order the parser keeps).
     pub metrics: Vec<(String, MetricGate)>,
+    /// `[rare_event] failure_ratio`: the largest allowed p_candidate /
+    /// p_baseline when a side is a `[rare_event]` campaign, ≥ 1. Without
+    /// it, `rates.success` is used as the ratio it allows at the baseline's
+    /// estimate ([`rare`](super::rare)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure_ratio: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -100,6 +106,16 @@ struct GateFile {
     rates: toml::Table,
     #[serde(default)]
     metrics: toml::Table,
+    rare_event: Option<RareEventFile>,
+}
+
+/// `[rare_event]` of a gate file: the margin of a comparison by failure
+/// probability, as a ratio (rare failures change by factors, and an
+/// absolute margin fit for a 1 % rate allows any change at 1e-5).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RareEventFile {
+    failure_ratio: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -184,11 +200,22 @@ impl Gate {
         }
         metrics
             .sort_by_key(|(name, _)| schema::fixed_columns().position(|c| c.name == name.as_str()));
+        let failure_ratio = match file.rare_event.and_then(|r| r.failure_ratio) {
+            Some(r) if r.is_finite() && r >= 1.0 => Some(r),
+            Some(r) => {
+                return Err(bad(
+                    "rare_event.failure_ratio",
+                    format!("{r} is not a finite ratio ≥ 1 (p_candidate / p_baseline allowed before a worsening counts)"),
+                ))
+            }
+            None => None,
+        };
         Ok(Self {
             alpha,
             power,
             rates,
             metrics,
+            failure_ratio,
         })
     }
 }

@@ -9,6 +9,9 @@ use super::{Comparison, TestResult, RATES};
 
 /// The Markdown report of `c`.
 pub fn markdown(c: &Comparison) -> String {
+    if let Some(f) = &c.failure_probability {
+        return super::rare::markdown::markdown(c, f);
+    }
     let mut s = String::new();
     let w = &mut s;
     let _ = writeln!(

@@ -37,12 +37,18 @@
 //! Numbers that cannot be computed (a p-value of a skipped test, an
 //! interval end where no finite interval reaches 95 %) are NaN or ±∞ here
 //! and `null` in JSON.
+//!
+//! **A `[rare_event]` side** has runs its estimator drew adaptively
+//! towards failure: none of these tests applies, and [`compare`] refuses
+//! it. [`compare_estimates`] compares such a side by its estimator's
+//! failure probability instead ([`rare`]), and is [`compare`] otherwise.
 
 mod data;
 mod error;
 pub mod gate;
 mod markdown;
 mod pairing;
+pub mod rare;
 mod rates;
 mod shift;
 pub mod tail;
@@ -59,6 +65,9 @@ use serde_json::Value;
 pub use error::CompareError;
 pub use gate::{Gate, Margin, MetricGate, Worse, DEFAULT_GATE_TOML, RATES};
 pub use markdown::markdown;
+pub use rare::{
+    compare_estimates, EstimatedSide, FailureEstimate, FailureProbabilityComparison, RareSummary,
+};
 
 use crate::binary_tests::holm;
 use crate::rank_tests::RankMethod;
@@ -216,7 +225,9 @@ pub struct Comparison {
     pub power: f64,
     /// The one-sided level those figures are computed at: `alpha / m`.
     pub detection_level: f64,
-    /// The success test's smallest detectable worsening of the failure rate.
+    /// The success test's smallest detectable worsening of the failure rate
+    /// (by failure probability: the smallest detectable ratio R_min as a
+    /// difference at the baseline's estimate, (R_min − 1)·p̂_b).
     pub min_detectable_failure_rate_worsening: Option<f64>,
     /// Every regression, in plain words.
     pub regressions: Vec<String>,
@@ -224,8 +235,13 @@ pub struct Comparison {
     pub notes: Vec<String>,
     /// The tail tests' bootstrap.
     pub bootstrap: Bootstrap,
-    /// The family, rates first, then per metric its shift and tail tests.
+    /// The family, rates first, then per metric its shift and tail tests
+    /// (empty in a comparison by failure probability).
     pub tests: Vec<TestResult>,
+    /// When a side is a `[rare_event]` campaign: the comparison of the
+    /// failure probabilities by their estimates, in place of the tests.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure_probability: Option<FailureProbabilityComparison>,
 }
 
 /// Compares `candidate` with `baseline` under `gate`.
@@ -234,12 +250,23 @@ pub struct Comparison {
 ///
 /// A [`CompareError`] when a side is empty or unreadable, a variant is not
 /// in the campaign, the campaigns flew different input distributions (see
-/// [`comparable`]), or a test cannot be computed. Never panics on bad files.
+/// [`comparable`]), a side is a `[rare_event]` campaign (see
+/// [`compare_estimates`]), or a test cannot be computed. Never panics on
+/// bad files.
 pub fn compare(
     baseline: Side<'_>,
     candidate: Side<'_>,
     gate: &Gate,
 ) -> Result<Comparison, CompareError> {
+    for (name, s) in [("baseline", &baseline), ("candidate", &candidate)] {
+        if s.spec.rare_event.is_some() {
+            return Err(CompareError::RareEvent {
+                side: name.into(),
+                label: s.label.into(),
+                message: "is a [rare_event] campaign: its runs are drawn adaptively towards failure, not i.i.d., so the rate, rank and bootstrap tests do not apply; compare it by its estimator's failure probability (compare_estimates, as `gauntlet compare` does)".into(),
+            });
+        }
+    }
     comparable(baseline.spec, candidate.spec)?;
     let metrics: Vec<String> = gate.metrics.iter().map(|(m, _)| m.clone()).collect();
     let by_sample = baseline.variant.is_some() || candidate.variant.is_some();
@@ -391,6 +418,7 @@ pub fn compare(
             seed: tail::SEED,
         },
         tests,
+        failure_probability: None,
     })
 }
 

@@ -6,7 +6,7 @@ use serde_json::json;
 
 use super::format::{esc, proportion_text};
 use super::thin::{ECDF_POINTS, ECDF_STEPS, GRID, SCATTER_POINTS, SERIES_BUCKETS};
-use super::{sections, Prepared, Replay, ReportError};
+use super::{rare, sections, Iid, Kind, Prepared, Replay, ReportError};
 
 const STYLE: &str = r#"
 body { font-family: sans-serif; color: #222; margin: 1.5em auto; max-width: 1320px; padding: 0 1em; line-height: 1.35; }
@@ -145,7 +145,7 @@ pub fn markdown_to_html(md: &str) -> String {
 }
 
 /// The JSON `gauntlet campaign summary --json` prints for these runs.
-fn summary_json(p: &Prepared) -> String {
+fn summary_json(p: &Iid) -> String {
     let mut out = serde_json::to_value(&p.stats).unwrap_or_default();
     let mut extra = json!({
         "campaign": p.id, "status": p.status,
@@ -169,17 +169,46 @@ fn summary_json(p: &Prepared) -> String {
 /// The whole page. It is HTML5 and also well-formed XML (every element
 /// closed, void elements self-closed), so any XML parser can check it.
 pub fn page(p: &Prepared, replays: &[Replay]) -> Result<String, ReportError> {
+    match &p.kind {
+        Kind::Iid(p) => iid_page(p, replays),
+        Kind::Rare(p) => {
+            let mut s = String::with_capacity(1 << 19);
+            let title = match &p.comparison {
+                Some(c) => format!("Gauntlet report: {} against {}", c.candidate, c.baseline),
+                None => format!("Gauntlet report: rare-event campaign {}", p.id),
+            };
+            head(&mut s, &title);
+            let _ = writeln!(
+                s,
+                "<p>{} runs drawn by its estimator, of a budget of {}; made by gauntlet {}.</p>",
+                p.summary.runs,
+                p.runs_total,
+                env!("CARGO_PKG_VERSION")
+            );
+            s.push_str(&rare::body(p, replays)?);
+            s.push_str("</body>\n</html>\n");
+            Ok(s)
+        }
+    }
+}
+
+/// The document's start, up to the page's title heading.
+fn head(s: &mut String, title: &str) {
+    let _ = writeln!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"/>\n<link rel=\"icon\" href=\"data:,\"/>\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>",
+        esc(title)
+    );
+    let _ = writeln!(s, "<h1>{}</h1>", esc(title));
+}
+
+fn iid_page(p: &Iid, replays: &[Replay]) -> Result<String, ReportError> {
     let mut s = String::with_capacity(1 << 20);
     let title = match &p.comparison {
         Some(c) => format!("Gauntlet report: {} against {}", c.candidate, c.baseline),
         None => format!("Gauntlet report: campaign {}", p.id),
     };
-    let _ = writeln!(
-        s,
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"/>\n<link rel=\"icon\" href=\"data:,\"/>\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>",
-        esc(&title)
-    );
-    let _ = writeln!(s, "<h1>{}</h1>", esc(&title));
+    head(&mut s, &title);
     let rate = p.stats.all.success.rate.map_or("–".into(), proportion_text);
     let _ = writeln!(
         s,

@@ -28,6 +28,11 @@
 //!
 //! How many SVG elements a plot may have at 100 000 runs: [`thin`].
 //!
+//! A `[rare_event]` campaign's runs are drawn adaptively towards failure,
+//! so none of the above is a statement about its distribution: its report
+//! is its estimator's instead ([`rare`]), and with `--baseline` the
+//! comparison by failure probability.
+//!
 //! Use: [`prepare`] reads and computes; [`Prepared::worst`] names the runs
 //! to re-fly; [`render`] writes the page with their time series.
 
@@ -36,6 +41,7 @@ mod data;
 pub mod format;
 mod html;
 pub mod plot;
+mod rare;
 pub mod rotors;
 mod sections;
 pub mod thin;
@@ -48,7 +54,9 @@ use gauntlet_engine::control::timeseries::Timeseries;
 use gauntlet_engine::vehicle::Geometry;
 use thiserror::Error;
 
-use crate::compare::{compare, CompareError, Comparison, Gate, Side};
+use crate::compare::{
+    compare_estimates, CompareError, Comparison, EstimatedSide, Gate, RareSummary, Side,
+};
 use crate::rank_tests::{mann_whitney_u, Alternative};
 use crate::sensitivity::{sensitivity, Design, Resampling, SensitivityQuery, Target};
 use crate::{campaign_stats, CampaignStats, CampaignStatsError, StatsQuery, DEFAULT_METRICS};
@@ -95,6 +103,8 @@ pub enum Against<'a> {
         spec: &'a CampaignSpec,
         /// Its complete parts.
         parts: &'a [PathBuf],
+        /// Its estimator's report, for a `[rare_event]` campaign.
+        rare: Option<&'a RareSummary>,
     },
     /// Two variants of this campaign (`--variants A,B`): A the baseline.
     Variants {
@@ -133,6 +143,12 @@ pub struct ReportRequest<'a> {
     pub worst_by: &'a str,
     /// Told what the report is doing, for a progress line.
     pub progress: &'a dyn Fn(&str),
+    /// For a `[rare_event]` campaign (required for one): its estimator's
+    /// report, as `campaign summary --json` prints it.
+    pub rare: Option<&'a RareSummary>,
+    /// How the rare-event report's replay commands name the campaign
+    /// directory (`DIR` when not given).
+    pub replay_dir: Option<&'a str>,
 }
 
 /// The metrics whose ECDFs are drawn: the summary's default metrics but the
@@ -280,7 +296,7 @@ pub fn association(parts: &[PathBuf], spec: &CampaignSpec, runs: &Runs) -> Assoc
     Association { measure, ranked }
 }
 
-/// A worst run: its row in [`Prepared::runs`] and its index.
+/// A worst run: its row in the report's runs and its index.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WorstRun {
     /// Row in the runs.
@@ -305,6 +321,16 @@ pub struct Replay {
 
 /// A report's numbers, read and computed; [`render`] draws them.
 pub struct Prepared {
+    kind: Kind,
+}
+
+enum Kind {
+    Iid(Box<Iid>),
+    Rare(Box<rare::RarePrepared>),
+}
+
+/// The numbers of a plain campaign's report (i.i.d. runs).
+pub(crate) struct Iid {
     pub(crate) id: String,
     pub(crate) status: String,
     pub(crate) finished: bool,
@@ -331,24 +357,46 @@ pub struct Prepared {
 }
 
 impl Prepared {
-    /// The worst runs, worst first: the ones to re-fly.
+    /// The worst runs, worst first: the ones to re-fly (a rare-event
+    /// campaign's: its failing runs of lowest margin).
     pub fn worst(&self) -> &[WorstRun] {
-        &self.worst
+        match &self.kind {
+            Kind::Iid(p) => &p.worst,
+            Kind::Rare(p) => &p.worst,
+        }
     }
 
     /// Runs recorded.
     pub fn runs(&self) -> u64 {
-        self.stats.runs
+        match &self.kind {
+            Kind::Iid(p) => p.stats.runs,
+            Kind::Rare(p) => p.runs.len() as u64,
+        }
     }
 
-    /// The statistics of every run, as `campaign summary` computes them.
-    pub fn stats(&self) -> &CampaignStats {
-        &self.stats
+    /// The statistics of every run, as `campaign summary` computes them
+    /// (none for a rare-event campaign: its runs are not i.i.d.).
+    pub fn stats(&self) -> Option<&CampaignStats> {
+        match &self.kind {
+            Kind::Iid(p) => Some(&p.stats),
+            Kind::Rare(_) => None,
+        }
+    }
+
+    /// The estimator's report of a rare-event campaign.
+    pub fn rare(&self) -> Option<&RareSummary> {
+        match &self.kind {
+            Kind::Iid(_) => None,
+            Kind::Rare(p) => Some(&p.summary),
+        }
     }
 
     /// The comparison, when there is one.
     pub fn comparison(&self) -> Option<&Comparison> {
-        self.comparison.as_ref()
+        match &self.kind {
+            Kind::Iid(p) => p.comparison.as_ref(),
+            Kind::Rare(p) => p.comparison.as_ref(),
+        }
     }
 }
 
@@ -357,9 +405,67 @@ impl Prepared {
 ///
 /// # Errors
 ///
-/// An unreadable part, a comparison `gauntlet compare` would refuse, or a
-/// `worst_by` that is not a numeric column of the parts.
+/// An unreadable part, a comparison `gauntlet compare` would refuse, a
+/// `worst_by` that is not a numeric column of the parts, a `[rare_event]`
+/// campaign without its estimator's report, or one asked for variants.
 pub fn prepare(req: &ReportRequest<'_>) -> Result<Prepared, ReportError> {
+    let kind = match (req.spec.rare_event.is_some(), req.rare) {
+        (true, Some(summary)) => Kind::Rare(Box::new(prepare_rare(req, summary)?)),
+        (true, None) => {
+            return Err(ReportError::Request(format!(
+                "campaign {} is a [rare_event] campaign: its report needs its estimator's report (`campaign summary --json`'s rare_event)",
+                req.id
+            )))
+        }
+        (false, Some(_)) => {
+            return Err(ReportError::Request(format!(
+                "campaign {} has no [rare_event] table, yet a rare-event report was given for it",
+                req.id
+            )))
+        }
+        (false, None) => Kind::Iid(Box::new(prepare_iid(req)?)),
+    };
+    Ok(Prepared { kind })
+}
+
+/// The rare-event report, with a comparison by failure probability when
+/// there is a baseline.
+fn prepare_rare(
+    req: &ReportRequest<'_>,
+    summary: &RareSummary,
+) -> Result<rare::RarePrepared, ReportError> {
+    let comparison = match req.against {
+        Against::Nothing => None,
+        Against::Variants { .. } => {
+            return Err(ReportError::Request(format!(
+                "--variants: campaign {} is a [rare_event] campaign, which has no variants (fly one campaign per controller and give the other with --baseline)",
+                req.id
+            )))
+        }
+        Against::Baseline {
+            label,
+            spec,
+            parts,
+            rare,
+        } => {
+            (req.progress)(&format!("comparing with {label}"));
+            Some(compare_estimates(
+                EstimatedSide {
+                    side: Side { label, spec, parts, variant: None },
+                    rare,
+                },
+                EstimatedSide {
+                    side: Side { label: req.id, spec: req.spec, parts: req.parts, variant: None },
+                    rare: Some(summary),
+                },
+                req.gate,
+            )?)
+        }
+    };
+    rare::prepare(req, summary, comparison)
+}
+
+fn prepare_iid(req: &ReportRequest<'_>) -> Result<Iid, ReportError> {
     let progress = req.progress;
     progress(&format!("reading {} part files", req.parts.len()));
     let mut metrics = plotted_metrics();
@@ -384,31 +490,44 @@ pub fn prepare(req: &ReportRequest<'_>) -> Result<Prepared, ReportError> {
     let by_variant = campaign_stats(req.parts, &query(Some("variant")))?;
     let (sides, comparison) = match req.against {
         Against::Nothing => (None, None),
-        Against::Baseline { label, spec, parts } => {
+        Against::Baseline {
+            label,
+            spec,
+            parts,
+            rare,
+        } => {
             progress(&format!("comparing with {label}"));
-            let c = compare(
-                Side {
-                    label,
-                    spec,
-                    parts,
-                    variant: None,
+            let c = compare_estimates(
+                EstimatedSide {
+                    side: Side {
+                        label,
+                        spec,
+                        parts,
+                        variant: None,
+                    },
+                    rare,
                 },
-                Side {
-                    label: req.id,
-                    spec: req.spec,
-                    parts: req.parts,
-                    variant: None,
+                EstimatedSide {
+                    side: Side {
+                        label: req.id,
+                        spec: req.spec,
+                        parts: req.parts,
+                        variant: None,
+                    },
+                    rare: None,
                 },
                 req.gate,
             )?;
-            let base = data::read(parts, &metrics)?;
-            (
-                Some([
-                    (label.to_string(), base),
+            // A rare-event baseline's runs are drawn towards failure: their
+            // metric distributions are not its campaign's, so no overlay.
+            let sides = match rare {
+                Some(_) => None,
+                None => Some([
+                    (label.to_string(), data::read(parts, &metrics)?),
                     (req.id.to_string(), runs.clone()),
                 ]),
-                Some(c),
-            )
+            };
+            (sides, Some(c))
         }
         Against::Variants {
             baseline,
@@ -421,7 +540,7 @@ pub fn prepare(req: &ReportRequest<'_>) -> Result<Prepared, ReportError> {
                 parts: req.parts,
                 variant: Some(v),
             };
-            let c = compare(side(baseline), side(candidate), req.gate)?;
+            let c = crate::compare::compare(side(baseline), side(candidate), req.gate)?;
             (
                 Some([
                     (baseline.to_string(), runs.only_variant(baseline)),
@@ -434,7 +553,7 @@ pub fn prepare(req: &ReportRequest<'_>) -> Result<Prepared, ReportError> {
     progress("ranking the dispersions");
     let association = association(req.parts, req.spec, &runs);
     let worst = worst_runs(&runs, req.worst_by, req.worst);
-    Ok(Prepared {
+    Ok(Iid {
         id: req.id.to_string(),
         status: req.status.to_string(),
         finished: req.finished,
@@ -456,7 +575,7 @@ pub fn prepare(req: &ReportRequest<'_>) -> Result<Prepared, ReportError> {
 }
 
 /// The spec's fields a reader needs to know what was flown.
-fn flown(spec: &CampaignSpec) -> Vec<(String, serde_json::Value)> {
+pub(crate) fn flown(spec: &CampaignSpec) -> Vec<(String, serde_json::Value)> {
     let v = serde_json::to_value(spec).unwrap_or_default();
     let mut out = Vec::new();
     for key in [
@@ -469,6 +588,8 @@ fn flown(spec: &CampaignSpec) -> Vec<(String, serde_json::Value)> {
         "faults",
         "variants",
         "success",
+        "margin",
+        "rare_event",
     ] {
         if let Some(x) = v.get(key).filter(|x| !x.is_null()) {
             if x.as_array().is_some_and(|a| a.is_empty()) {

@@ -16,11 +16,11 @@ use super::rotors::{rotor_positions, rotor_rates};
 use super::thin::{
     ecdf_points, grid_counts, min_max, pixel_thin, GRID, SCATTER_POINTS, SERIES_BUCKETS,
 };
-use super::{Prepared, Replay, ReportError, WorstRun};
+use super::{Iid as Prepared, Replay, ReportError, WorstRun};
 use crate::{quantiles, wilson, GroupStats};
 
 /// One `<figure>`: title, caption, the SVG and its legend.
-fn figure(
+pub(crate) fn figure(
     kind: &str,
     title: &str,
     caption: &str,
@@ -906,7 +906,7 @@ fn tint(c: plotters::style::RGBColor) -> plotters::style::RGBColor {
 
 /// The plots of a re-flown run: x, y, z against their references, the
 /// attitude, α and α̂ of the failed rotors, and each barrier.
-fn flight_plots(ts: &Timeseries, failed: &[u32]) -> Result<String, ReportError> {
+pub(crate) fn flight_plots(ts: &Timeseries, failed: &[u32]) -> Result<String, ReportError> {
     let col = |n: &str| ts.column(n).map(<[f64]>::to_vec).unwrap_or_default();
     let t = col("t_s");
     let small = (410, 220);

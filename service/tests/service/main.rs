@@ -9,6 +9,7 @@ mod auth;
 mod campaigns;
 mod cancel;
 mod compare;
+mod compare_rare;
 mod config;
 mod confined;
 mod metrics;
