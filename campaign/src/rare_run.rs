@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{bail, Context};
-use gauntlet_engine::campaign::rare_event::{EstimatorConfig, RareMethod, RarePlan, Stratum};
+use gauntlet_engine::campaign::rare_event::{EstimatorConfig, RarePlan, Stratum};
 use gauntlet_engine::campaign::spec::Campaign;
 use gauntlet_rare::strata::{combine, StratumEstimate};
 use gauntlet_rare::{
@@ -28,7 +28,8 @@ use gauntlet_rare::{
     SubsetResult, SubsetSimulation,
 };
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+
+pub use gauntlet_engine::campaign::rare_report::{LevelReport, RareReport, StratumReport};
 
 use crate::parquet_io::{read_part, write_part};
 use crate::row::{RareTag, RunRow};
@@ -320,7 +321,7 @@ pub fn run_rare_on(
         // Only the new runs are recorded: the estimators advance round by
         // round instead of replaying everything after each window.
         state.catch_up(plan, &stored)?;
-        meta.rare = Some(RareReport::of(plan, &state)?);
+        meta.rare = Some(report_of(plan, &state)?);
         if state.finished() {
             meta.status = CampaignStatus::Completed;
             meta.finished_at_unix_s.get_or_insert_with(now_unix_s);
@@ -370,98 +371,6 @@ pub fn run_rare_on(
     }
 }
 
-/// A rare-event campaign's estimate, as `campaign.json`, `summary` and
-/// `/stats` present it: never the raw failure fraction of its runs, which
-/// the estimator's adaptive sampling biases on purpose.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RareReport {
-    /// `subset_simulation` or `importance_sampling`.
-    pub method: RareMethod,
-    /// Whether every stratum's estimator has finished.
-    pub finished: bool,
-    /// p̂_fail = Σ_s P_s p̂_s (null until finished).
-    pub p_fail: Option<f64>,
-    /// Its coefficient of variation.
-    pub cov: Option<f64>,
-    /// The 95 % interval: log-normal from p̂ and its CoV, its upper end
-    /// raised by the probability of strata that observed no failure (or
-    /// did not converge) and of strata not flown.
-    pub lower95: Option<f64>,
-    /// Upper end of the 95 % interval.
-    pub upper95: Option<f64>,
-    /// Total probability of fault strata not flown (`min_stratum_probability`).
-    pub omitted_probability: f64,
-    /// Total probability of strata whose estimator saw no failure, ran out
-    /// of budget before converging, or (importance sampling) had too few
-    /// effective samples for its stated error to hold: bounded by [0, P_s]
-    /// only.
-    pub uninformative_probability: Option<f64>,
-    /// Runs flown and recorded.
-    pub runs: u64,
-    /// The strata.
-    pub strata: Vec<StratumReport>,
-}
-
-/// One stratum's part of a [`RareReport`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StratumReport {
-    /// Its number (`rare_stratum`).
-    pub stratum: u32,
-    /// Its faults, in words.
-    pub faults: String,
-    /// Its probability under the fault dispersion.
-    pub probability: f64,
-    /// Its number of standard-normal inputs.
-    pub dim: usize,
-    /// Whether its estimator finished.
-    pub finished: bool,
-    /// Whether it converged (subset simulation: reached margin 0 within
-    /// the budget and max_levels; importance sampling: reached it in the
-    /// cross-entropy stages).
-    pub converged: Option<bool>,
-    /// p̂ within the stratum, its CoV and 95 % interval (when finished).
-    pub p: Option<f64>,
-    /// Coefficient of variation.
-    pub cov: Option<f64>,
-    /// Lower end of the 95 % interval.
-    pub lower95: Option<f64>,
-    /// Upper end.
-    pub upper95: Option<f64>,
-    /// Runs flown in the stratum.
-    pub runs: u64,
-    /// Subset simulation's levels, or importance sampling's stages, so far.
-    pub levels: Vec<LevelReport>,
-    /// Importance sampling: Kish's effective sample size of the final stage.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub effective_sample_size: Option<f64>,
-    /// Importance sampling: whether the stated CoV can be trusted (enough
-    /// effective samples).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reliable: Option<bool>,
-}
-
-/// A level (subset simulation) or stage (importance sampling).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LevelReport {
-    /// Its number.
-    pub level: u32,
-    /// Subset simulation: b_j, the next level's conditioning threshold (0
-    /// for the last); importance sampling: γ_t (0 for the final stage).
-    pub threshold: f64,
-    /// Subset simulation: P_j; importance sampling: the fraction of its
-    /// runs with margin < 0.
-    pub fraction: f64,
-    /// Subset simulation: the chains' acceptance rate (levels ≥ 1).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub acceptance: Option<f64>,
-    /// Subset simulation: the level's CoV, chain correlation included
-    /// (δ_j² = (1 + γ_j)(1 − P_j)/(P_j N)).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cov: Option<f64>,
-    /// Runs flown in it.
-    pub runs: usize,
-}
-
 fn subset_levels(levels: &[gauntlet_rare::LevelSummary]) -> Vec<LevelReport> {
     levels
         .iter()
@@ -490,99 +399,106 @@ fn importance_levels(stages: &[gauntlet_rare::importance::StageSummary]) -> Vec<
         .collect()
 }
 
-impl RareReport {
-    /// The report of the replayed estimators.
-    pub fn of(plan: &RarePlan, state: &RareState) -> anyhow::Result<Self> {
-        let mut strata = Vec::with_capacity(plan.strata.len());
-        let mut estimates = Vec::new();
-        for (s, e) in plan.strata.iter().zip(&state.estimators) {
-            let mut r = StratumReport {
-                stratum: s.index,
-                faults: s.faults.to_string(),
-                probability: s.probability,
-                dim: s.dim(),
-                finished: e.done(),
-                converged: None,
-                p: None,
-                cov: None,
-                lower95: None,
-                upper95: None,
-                runs: 0,
-                levels: Vec::new(),
-                effective_sample_size: None,
-                reliable: None,
+/// The report of the replayed estimators.
+pub fn report_of(plan: &RarePlan, state: &RareState) -> anyhow::Result<RareReport> {
+    let mut strata = Vec::with_capacity(plan.strata.len());
+    let mut estimates = Vec::new();
+    for (s, e) in plan.strata.iter().zip(&state.estimators) {
+        let mut r = StratumReport {
+            stratum: s.index,
+            faults: s.faults.to_string(),
+            probability: s.probability,
+            dim: s.dim(),
+            finished: e.done(),
+            converged: None,
+            p: None,
+            cov: None,
+            lower95: None,
+            upper95: None,
+            runs: 0,
+            levels: Vec::new(),
+            effective_sample_size: None,
+            reliable: None,
+        };
+        // `trusted`: the stated error holds (importance sampling: enough
+        // effective samples). A stratum whose error is unknown is not
+        // averaged in: it only raises the upper end, by its probability.
+        let mut set_estimate =
+            |r: &mut StratumReport, est: &Estimate, converged: bool, trusted: bool| {
+                r.converged = Some(converged);
+                r.p = Some(est.p);
+                r.cov = est.cov.is_finite().then_some(est.cov);
+                r.lower95 = Some(est.lower95);
+                r.upper95 = Some(est.upper95);
+                estimates.push(StratumEstimate {
+                    probability: s.probability,
+                    estimate: *est,
+                    informative: converged && trusted && est.p > 0.0,
+                });
             };
-            // `trusted`: the stated error holds (importance sampling: enough
-            // effective samples). A stratum whose error is unknown is not
-            // averaged in: it only raises the upper end, by its probability.
-            let mut set_estimate =
-                |r: &mut StratumReport, est: &Estimate, converged: bool, trusted: bool| {
-                    r.converged = Some(converged);
-                    r.p = Some(est.p);
-                    r.cov = est.cov.is_finite().then_some(est.cov);
-                    r.lower95 = Some(est.lower95);
-                    r.upper95 = Some(est.upper95);
-                    estimates.push(StratumEstimate {
-                        probability: s.probability,
-                        estimate: *est,
-                        informative: converged && trusted && est.p > 0.0,
-                    });
-                };
-            match e {
-                Estimator::Subset(ss) => {
-                    r.runs = ss.evaluations() as u64;
-                    if ss.done() {
-                        let res: SubsetResult = ss.result()?;
-                        r.levels = subset_levels(&res.levels);
-                        set_estimate(&mut r, &res.estimate, res.converged, true);
-                    } else {
-                        r.levels = subset_levels(ss.levels());
-                    }
-                }
-                Estimator::Importance(is) => {
-                    r.runs = is.evaluations() as u64;
-                    if is.done() {
-                        let res: ImportanceResult = is.result()?;
-                        r.levels = importance_levels(&res.stages);
-                        r.effective_sample_size = Some(res.effective_sample_size);
-                        r.reliable = Some(res.reliable);
-                        set_estimate(&mut r, &res.estimate, res.converged, res.reliable);
-                    } else {
-                        r.levels = importance_levels(is.stages());
-                    }
+        match e {
+            Estimator::Subset(ss) => {
+                r.runs = ss.evaluations() as u64;
+                if ss.done() {
+                    let res: SubsetResult = ss.result()?;
+                    r.levels = subset_levels(&res.levels);
+                    set_estimate(&mut r, &res.estimate, res.converged, true);
+                } else {
+                    r.levels = subset_levels(ss.levels());
                 }
             }
-            strata.push(r);
+            Estimator::Importance(is) => {
+                r.runs = is.evaluations() as u64;
+                if is.done() {
+                    let res: ImportanceResult = is.result()?;
+                    r.levels = importance_levels(&res.stages);
+                    r.effective_sample_size = Some(res.effective_sample_size);
+                    r.reliable = Some(res.reliable);
+                    set_estimate(&mut r, &res.estimate, res.converged, res.reliable);
+                } else {
+                    r.levels = importance_levels(is.stages());
+                }
+            }
         }
-        let finished = state.finished();
-        let combined = if finished {
-            Some(combine(&estimates, plan.omitted_probability)?)
-        } else {
-            None
-        };
-        Ok(RareReport {
-            method: plan.method,
-            finished,
-            p_fail: combined.as_ref().map(|c| c.estimate.p),
-            cov: combined
-                .as_ref()
-                .and_then(|c| c.estimate.cov.is_finite().then_some(c.estimate.cov)),
-            lower95: combined.as_ref().map(|c| c.estimate.lower95),
-            upper95: combined.as_ref().map(|c| c.estimate.upper95),
-            omitted_probability: plan.omitted_probability,
-            uninformative_probability: combined.as_ref().map(|c| c.uninformative_probability),
-            runs: state.recorded,
-            strata,
-        })
+        strata.push(r);
     }
+    let finished = state.finished();
+    let combined = if finished {
+        Some(combine(&estimates, plan.omitted_probability)?)
+    } else {
+        None
+    };
+    Ok(RareReport {
+        method: plan.method,
+        finished,
+        p_fail: combined.as_ref().map(|c| c.estimate.p),
+        cov: combined
+            .as_ref()
+            .and_then(|c| c.estimate.cov.is_finite().then_some(c.estimate.cov)),
+        lower95: combined.as_ref().map(|c| c.estimate.lower95),
+        upper95: combined.as_ref().map(|c| c.estimate.upper95),
+        omitted_probability: plan.omitted_probability,
+        uninformative_probability: combined.as_ref().map(|c| c.uninformative_probability),
+        runs: state.recorded,
+        strata,
+    })
+}
 
-    /// The report of the runs stored in `dir` (what `summary` shows: it
-    /// reads the parts, never trusting `campaign.json`'s copy).
-    pub fn from_dir(campaign: &Campaign, dir: &CampaignDir) -> anyhow::Result<Self> {
-        let stored = stored_runs(dir)?;
-        let state = replay(campaign, &stored)?;
-        RareReport::of(rare_plan(campaign)?, &state)
-    }
+/// The report of the runs stored in `dir` (what `summary`, `compare` and
+/// `report` show: it reads the parts, never trusting `campaign.json`'s
+/// copy).
+pub fn report_from_dir(campaign: &Campaign, dir: &CampaignDir) -> anyhow::Result<RareReport> {
+    let stored = stored_runs(dir)?;
+    let state = replay(campaign, &stored)?;
+    report_of(rare_plan(campaign)?, &state)
+}
+
+/// The report of the campaign directory at `root` (spec and scenario read
+/// from its campaign.json), as `compare` and `report` open a side.
+pub fn report_of_campaign(root: &std::path::Path) -> anyhow::Result<RareReport> {
+    let (d, _, campaign) = crate::spec_file::open_campaign(root)?;
+    report_from_dir(&campaign, &d)
+        .with_context(|| format!("replaying the estimators of {}", root.display()))
 }
 
 /// Refuses `what` (a statistic that assumes i.i.d. runs) on a

@@ -10,11 +10,10 @@ use std::sync::Arc;
 
 use axum::extract::State;
 use axum::Json;
-use gauntlet_campaign::rare_run::RareReport;
-use gauntlet_campaign::spec_file::open_campaign;
+use gauntlet_campaign::rare_run::report_of_campaign;
 use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
 use gauntlet_reports::compare::{
-    compare_estimates, CompareError, EstimatedSide, Gate, RareSummary, Side,
+    compare_estimates, CompareError, EstimatedSide, Gate, RareReport, Side,
 };
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -78,14 +77,14 @@ fn gate(app: &AppState, name: Option<&str>) -> Result<Gate, ApiError> {
 pub(crate) struct Opened {
     pub(crate) meta: CampaignMeta,
     pub(crate) parts: Vec<std::path::PathBuf>,
-    pub(crate) rare: Option<RareSummary>,
+    pub(crate) rare: Option<RareReport>,
 }
 
 impl Opened {
     pub(crate) fn open(dir: &Path) -> Result<Self, ApiError> {
         let (d, meta) = CampaignDir::open(dir)?;
         let rare = match meta.spec.rare_event {
-            Some(_) => Some(rare_summary(dir).map_err(ApiError::internal)?),
+            Some(_) => Some(report_of_campaign(dir).map_err(ApiError::internal)?),
             None => None,
         };
         Ok(Opened {
@@ -97,24 +96,13 @@ impl Opened {
 
     /// This campaign as a whole (no variant).
     pub(crate) fn side(&self) -> EstimatedSide<'_> {
-        EstimatedSide {
-            side: Side {
-                label: &self.meta.id,
-                spec: &self.meta.spec,
-                parts: &self.parts,
-                variant: None,
-            },
-            rare: self.rare.as_ref(),
-        }
+        EstimatedSide::whole(
+            &self.meta.id,
+            &self.meta.spec,
+            &self.parts,
+            self.rare.as_ref(),
+        )
     }
-}
-
-/// A `[rare_event]` campaign's estimate in gauntlet-reports' terms: the
-/// `rare_event` object `/stats` answers with.
-pub(crate) fn rare_summary(dir: &Path) -> anyhow::Result<RareSummary> {
-    let (d, _, campaign) = open_campaign(dir)?;
-    let report = RareReport::from_dir(&campaign, &d)?;
-    Ok(serde_json::from_value(serde_json::to_value(&report)?)?)
 }
 
 /// A comparison that could not be made as its HTTP error (also the

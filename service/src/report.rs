@@ -53,7 +53,10 @@ pub(crate) async fn report(
         let (cdir, meta, campaign) = open_campaign(&dir).map_err(ApiError::internal)?;
         let parts = cdir.parts()?;
         let rare = match meta.spec.rare_event {
-            Some(_) => Some(crate::compare::rare_summary(&dir).map_err(ApiError::internal)?),
+            Some(_) => Some(
+                gauntlet_campaign::rare_run::report_from_dir(&campaign, &cdir)
+                    .map_err(ApiError::internal)?,
+            ),
             None => None,
         };
         let baseline = baseline

@@ -685,13 +685,11 @@ async fn rare_stats(app: &AppState, e: &Entry, q: &StatsParams) -> Result<Json<V
     }
     let progress = app.progress(e)?;
     let dir = e.dir.clone();
-    let report = tokio::task::spawn_blocking(move || {
-        let (d, _, campaign) = open_campaign(&dir)?;
-        gauntlet_campaign::rare_run::RareReport::from_dir(&campaign, &d)
-    })
-    .await
-    .map_err(ApiError::internal)?
-    .map_err(ApiError::internal)?;
+    let report =
+        tokio::task::spawn_blocking(move || gauntlet_campaign::rare_run::report_of_campaign(&dir))
+            .await
+            .map_err(ApiError::internal)?
+            .map_err(ApiError::internal)?;
     Ok(Json(json!({
         "campaign": e.id, "status": e.status,
         "done": progress.done, "total": progress.total,

@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use gauntlet_campaign::flight::stored_plan;
 use gauntlet_campaign::parquet_io::read_part;
 use gauntlet_campaign::pool::sim_pool;
-use gauntlet_campaign::rare_run::{RareReport, Recorded};
+use gauntlet_campaign::rare_run::{report_from_dir, Recorded};
 use gauntlet_campaign::row::RunRow;
 use gauntlet_campaign::runner::{run_missing_on, FlushPolicy, FlyFn, Progress};
 use gauntlet_campaign::spec_file::{parse_spec, resolve, SpecFormat};
@@ -196,7 +196,7 @@ fn subset_simulation_finds_a_linear_1e_minus_5_within_its_interval() {
     assert_eq!(rows.len() as u64, meta.rare.as_ref().unwrap().runs);
     assert!(rows.iter().zip(0..).all(|(r, i)| r.run_index == i));
     assert_eq!(
-        &RareReport::from_dir(&resolved(&spec(20_000, SS, "")), &d).unwrap(),
+        &report_from_dir(&resolved(&spec(20_000, SS, "")), &d).unwrap(),
         meta.rare.as_ref().unwrap()
     );
     // Levels: 0 then chains conditioned on decreasing thresholds.

@@ -514,7 +514,7 @@ fn rare_summary(a: &SummaryArgs, dir: &CampaignDir, meta: &CampaignMeta) -> anyh
         );
     }
     let (_, _, campaign) = open_campaign(dir.root())?;
-    let report = gauntlet_campaign::rare_run::RareReport::from_dir(&campaign, dir)
+    let report = gauntlet_campaign::rare_run::report_from_dir(&campaign, dir)
         .with_context(|| format!("replaying the estimators of {}", a.dir.display()))?;
     if a.json {
         let out = json!({

@@ -9,11 +9,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::Args;
-use gauntlet_campaign::rare_run::RareReport;
-use gauntlet_campaign::spec_file::open_campaign;
+use gauntlet_campaign::rare_run::report_of_campaign;
 use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
 use gauntlet_reports::compare::{
-    compare_estimates, markdown, EstimatedSide, Gate, RareSummary, Side, Verdict,
+    compare_estimates, markdown, EstimatedSide, Gate, RareReport, Side, Verdict,
 };
 
 #[derive(Debug, Args)]
@@ -46,32 +45,19 @@ pub struct CompareArgs {
 pub(crate) struct Opened {
     pub meta: CampaignMeta,
     pub parts: Vec<PathBuf>,
-    pub rare: Option<RareSummary>,
+    pub rare: Option<RareReport>,
 }
 
 impl Opened {
     /// The whole campaign as a side (no variant).
     pub fn side(&self) -> EstimatedSide<'_> {
-        EstimatedSide {
-            side: Side {
-                label: &self.meta.id,
-                spec: &self.meta.spec,
-                parts: &self.parts,
-                variant: None,
-            },
-            rare: self.rare.as_ref(),
-        }
+        EstimatedSide::whole(
+            &self.meta.id,
+            &self.meta.spec,
+            &self.parts,
+            self.rare.as_ref(),
+        )
     }
-}
-
-/// A `[rare_event]` campaign's estimate, replayed from its parts (as
-/// `campaign summary` does), in the terms of gauntlet-reports: the JSON of
-/// `campaign summary --json`'s `rare_event`.
-pub(crate) fn rare_summary(root: &Path) -> anyhow::Result<RareSummary> {
-    let (d, _, campaign) = open_campaign(root)?;
-    let report = RareReport::from_dir(&campaign, &d)
-        .with_context(|| format!("replaying the estimators of {}", root.display()))?;
-    Ok(serde_json::from_value(serde_json::to_value(&report)?)?)
 }
 
 /// Opens a campaign directory (or bucket prefix) as a comparison side.
@@ -80,7 +66,7 @@ pub(crate) fn open_side(dir: &Path) -> anyhow::Result<Opened> {
     let (d, meta) = CampaignDir::open(&root)
         .with_context(|| format!("{} is not a campaign directory", dir.display()))?;
     let rare = match meta.spec.rare_event {
-        Some(_) => Some(rare_summary(&root)?),
+        Some(_) => Some(report_of_campaign(&root)?),
         None => None,
     };
     Ok(Opened {

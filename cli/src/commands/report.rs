@@ -21,7 +21,9 @@ use gauntlet_campaign::flight::{fly_stored_run, Record};
 use gauntlet_campaign::spec_file::open_campaign;
 use gauntlet_reports::report::{self, format::bytes_text, Against, Replay, ReportRequest};
 
-use super::compare::{load_gate, open_side, rare_summary};
+use gauntlet_campaign::rare_run::report_from_dir;
+
+use super::compare::{load_gate, open_side};
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
@@ -87,7 +89,10 @@ pub fn run(a: ReportArgs) -> anyhow::Result<()> {
     let rare = match meta.spec.rare_event {
         Some(_) => {
             say("replaying the estimators");
-            Some(rare_summary(&root)?)
+            Some(
+                report_from_dir(&campaign, &dir)
+                    .with_context(|| format!("replaying the estimators of {}", a.dir.display()))?,
+            )
         }
         None => None,
     };

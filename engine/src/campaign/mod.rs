@@ -5,6 +5,7 @@ pub mod dispersion;
 pub mod distribution;
 pub mod margin;
 pub mod rare_event;
+pub mod rare_report;
 pub mod sampling;
 pub mod schema;
 pub mod spec;

@@ -151,6 +151,14 @@ impl RareMethod {
             Self::ImportanceSampling => "importance_sampling",
         }
     }
+
+    /// The method in words: "subset simulation", "importance sampling".
+    pub fn in_words(self) -> &'static str {
+        match self {
+            Self::SubsetSimulation => "subset simulation",
+            Self::ImportanceSampling => "importance sampling",
+        }
+    }
 }
 
 /// `rare_event.mcmc`.

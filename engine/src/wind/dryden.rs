@@ -85,10 +85,27 @@ impl Turbulence {
         self.w20_m_s > 0.0
     }
 
-    /// Checks `w20_m_s` ≥ 0 and `from_deg` finite.
+    /// Checks `w20_m_s` ≥ 0, `from_deg` finite and, when given, the
+    /// inputs: `block_steps` ≥ 1 and every normal finite.
     pub fn validate(&self) -> Result<(), ConfigError> {
         non_negative("w20_m_s", self.w20_m_s)?;
         finite("from_deg", self.from_deg)?;
+        if let Some(inputs) = &self.inputs {
+            if inputs.block_steps == 0 {
+                return Err(ConfigError::new(
+                    "inputs.block_steps",
+                    "a block needs at least one turbulence step, got 0",
+                ));
+            }
+            for (c, &z) in inputs.initial.iter().enumerate() {
+                finite(&format!("inputs.initial[{c}]"), z)?;
+            }
+            for (j, block) in inputs.blocks.iter().enumerate() {
+                for (c, &z) in block.iter().enumerate() {
+                    finite(&format!("inputs.blocks[{j}][{c}]"), z)?;
+                }
+            }
+        }
         Ok(())
     }
 }
@@ -658,5 +675,25 @@ mod tests {
         .validate()
         .unwrap_err();
         assert_eq!(err.field, "from_deg");
+        let inputs = TurbulenceInputs::from_normals(&[0.5; 15], 20);
+        let with = |inputs: TurbulenceInputs| Turbulence {
+            inputs: Some(inputs),
+            ..PAPER
+        };
+        with(inputs.clone()).validate().unwrap();
+        let mut bad = inputs.clone();
+        bad.blocks[1][3] = f64::INFINITY;
+        let err = with(bad).validate().unwrap_err();
+        assert_eq!(err.field, "inputs.blocks[1][3]");
+        assert!(err.message.contains("finite"), "{err}");
+        let mut bad = inputs.clone();
+        bad.initial[0] = f64::NAN;
+        assert_eq!(with(bad).validate().unwrap_err().field, "inputs.initial[0]");
+        let mut bad = inputs;
+        bad.block_steps = 0;
+        assert_eq!(
+            with(bad).validate().unwrap_err().field,
+            "inputs.block_steps"
+        );
     }
 }

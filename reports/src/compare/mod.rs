@@ -66,7 +66,7 @@ pub use error::CompareError;
 pub use gate::{Gate, Margin, MetricGate, Worse, DEFAULT_GATE_TOML, RATES};
 pub use markdown::markdown;
 pub use rare::{
-    compare_estimates, EstimatedSide, FailureEstimate, FailureProbabilityComparison, RareSummary,
+    compare_estimates, EstimatedSide, FailureEstimate, FailureProbabilityComparison, RareReport,
 };
 
 use crate::binary_tests::holm;

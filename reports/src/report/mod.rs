@@ -55,7 +55,7 @@ use gauntlet_engine::vehicle::Geometry;
 use thiserror::Error;
 
 use crate::compare::{
-    compare_estimates, CompareError, Comparison, EstimatedSide, Gate, RareSummary, Side,
+    compare_estimates, CompareError, Comparison, EstimatedSide, Gate, RareReport, Side,
 };
 use crate::rank_tests::{mann_whitney_u, Alternative};
 use crate::sensitivity::{sensitivity, Design, Resampling, SensitivityQuery, Target};
@@ -104,7 +104,7 @@ pub enum Against<'a> {
         /// Its complete parts.
         parts: &'a [PathBuf],
         /// Its estimator's report, for a `[rare_event]` campaign.
-        rare: Option<&'a RareSummary>,
+        rare: Option<&'a RareReport>,
     },
     /// Two variants of this campaign (`--variants A,B`): A the baseline.
     Variants {
@@ -145,7 +145,7 @@ pub struct ReportRequest<'a> {
     pub progress: &'a dyn Fn(&str),
     /// For a `[rare_event]` campaign (required for one): its estimator's
     /// report, as `campaign summary --json` prints it.
-    pub rare: Option<&'a RareSummary>,
+    pub rare: Option<&'a RareReport>,
     /// How the rare-event report's replay commands name the campaign
     /// directory (`DIR` when not given).
     pub replay_dir: Option<&'a str>,
@@ -384,7 +384,7 @@ impl Prepared {
     }
 
     /// The estimator's report of a rare-event campaign.
-    pub fn rare(&self) -> Option<&RareSummary> {
+    pub fn rare(&self) -> Option<&RareReport> {
         match &self.kind {
             Kind::Iid(_) => None,
             Kind::Rare(p) => Some(&p.summary),
@@ -432,7 +432,7 @@ pub fn prepare(req: &ReportRequest<'_>) -> Result<Prepared, ReportError> {
 /// there is a baseline.
 fn prepare_rare(
     req: &ReportRequest<'_>,
-    summary: &RareSummary,
+    summary: &RareReport,
 ) -> Result<rare::RarePrepared, ReportError> {
     let comparison = match req.against {
         Against::Nothing => None,

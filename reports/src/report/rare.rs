@@ -24,8 +24,7 @@ use super::sections::{figure, flight_plots};
 use super::thin::{ecdf_points, pixel_thin};
 use super::{flown, Replay, ReportError, ReportRequest, WorstRun};
 use crate::campaign_stats::scan;
-use crate::compare::rare::summary::method_words;
-use crate::compare::{Comparison, RareSummary};
+use crate::compare::{Comparison, RareReport};
 
 /// At most this many failing runs are listed (lowest margin first).
 pub const LISTED_FAILURES: usize = 100;
@@ -37,7 +36,7 @@ pub(crate) struct RarePrepared {
     pub(crate) finished: bool,
     pub(crate) runs_total: u64,
     pub(crate) flown: Vec<(String, serde_json::Value)>,
-    pub(crate) summary: RareSummary,
+    pub(crate) summary: RareReport,
     /// The runs (identity, outcome, faults, margin), in run-index order.
     pub(crate) runs: Runs,
     /// Their `rare_*` position, aligned with `runs`.
@@ -115,7 +114,7 @@ fn read_tags(parts: &[std::path::PathBuf]) -> Result<(Vec<u64>, Tags), ReportErr
 /// Reads the runs and puts the estimator's report beside them.
 pub(crate) fn prepare(
     req: &ReportRequest<'_>,
-    summary: &RareSummary,
+    summary: &RareReport,
     comparison: Option<Comparison>,
 ) -> Result<RarePrepared, ReportError> {
     (req.progress)(&format!("reading {} part files", req.parts.len()));
@@ -188,7 +187,7 @@ fn headline(p: &RarePrepared) -> String {
         "<p class=\"status\">campaign {} ({}): {}, {} runs flown (budget {})</p>",
         esc(&p.id),
         esc(&p.status),
-        method_words(r.method),
+        r.method.in_words(),
         r.runs,
         p.runs_total
     );
@@ -608,7 +607,7 @@ mod tests {
     /// An importance-sampling report whose one stratum has 53 effective
     /// samples: no trusted estimate, bounded by [0, 1].
     fn flagged() -> RarePrepared {
-        let summary: RareSummary = serde_json::from_str(
+        let summary: RareReport = serde_json::from_str(
             r#"{"method": "importance_sampling", "finished": true, "p_fail": 0.0, "cov": null,
                 "lower95": 0.0, "upper95": 1.0, "omitted_probability": 0.0,
                 "uninformative_probability": 1.0, "runs": 5000,

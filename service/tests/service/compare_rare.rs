@@ -5,13 +5,10 @@
 //! cannot apply to such a campaign (its variants) answers 400
 //! `rare_event_campaign`.
 
-use std::path::PathBuf;
-
 use axum::http::StatusCode;
-use gauntlet_campaign::rare_run::RareReport;
-use gauntlet_campaign::spec_file::open_campaign;
-use gauntlet_campaign::store::{CampaignDir, CampaignMeta};
-use gauntlet_reports::compare::{compare_estimates, EstimatedSide, Gate, RareSummary, Side};
+use gauntlet_campaign::rare_run::report_of_campaign;
+use gauntlet_campaign::store::CampaignDir;
+use gauntlet_reports::compare::{compare_estimates, EstimatedSide, Gate, RareReport};
 use serde_json::Value;
 
 use crate::support::{call, get, submit, wait_status, Api, TOKEN};
@@ -55,37 +52,21 @@ below = 0.04
 
 /// The comparison the library computes on the two directories, each rare
 /// side by its estimator's report replayed from the parts.
-fn side<'a>(
-    m: &'a CampaignMeta,
-    parts: &'a [PathBuf],
-    rare: Option<&'a RareSummary>,
-) -> EstimatedSide<'a> {
-    EstimatedSide {
-        side: Side {
-            label: &m.id,
-            spec: &m.spec,
-            parts,
-            variant: None,
-        },
-        rare,
-    }
-}
-
 fn library(api: &Api, baseline: &str, candidate: &str) -> Value {
     let open = |id: &str| {
         let root = api.state.campaigns_root.join(id);
         let (d, meta) = CampaignDir::open(&root).unwrap();
-        let rare: Option<RareSummary> = meta.spec.rare_event.as_ref().map(|_| {
-            let (d, _, campaign) = open_campaign(&root).unwrap();
-            let r = RareReport::from_dir(&campaign, &d).unwrap();
-            serde_json::from_value(serde_json::to_value(&r).unwrap()).unwrap()
-        });
+        let rare: Option<RareReport> = meta
+            .spec
+            .rare_event
+            .as_ref()
+            .map(|_| report_of_campaign(&root).unwrap());
         (meta, d.parts().unwrap(), rare)
     };
     let ((bm, bp, br), (cm, cp, cr)) = (open(baseline), open(candidate));
     let c = compare_estimates(
-        side(&bm, &bp, br.as_ref()),
-        side(&cm, &cp, cr.as_ref()),
+        EstimatedSide::whole(&bm.id, &bm.spec, &bp, br.as_ref()),
+        EstimatedSide::whole(&cm.id, &cm.spec, &cp, cr.as_ref()),
         &Gate::default_gate(),
     )
     .unwrap();

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-use super::summary::{method_words, RareSummary};
+use super::RareReport;
 use crate::clopper_pearson;
 use crate::compare::CompareError;
 
@@ -55,7 +55,7 @@ pub struct FailureEstimate {
 enum Source {
     #[default]
     None,
-    Rare(Box<RareSummary>),
+    Rare(Box<RareReport>),
     MonteCarlo {
         failures: u64,
         runs: u64,
@@ -64,7 +64,7 @@ enum Source {
 
 impl FailureEstimate {
     /// A rare-event side: its estimator's p̂_fail, CoV and interval.
-    pub fn rare(label: &str, s: &RareSummary) -> Self {
+    pub fn rare(label: &str, s: &RareReport) -> Self {
         let bounded = s.bounded_only();
         let why = if !s.finished || s.p_fail.is_none() {
             Some("its estimators have not finished".to_string())
@@ -155,7 +155,7 @@ impl FailureEstimate {
     /// The estimator in words.
     pub fn estimator_words(&self) -> &'static str {
         match &self.source {
-            Source::Rare(s) => method_words(s.method),
+            Source::Rare(s) => s.method.in_words(),
             _ => "plain Monte Carlo",
         }
     }

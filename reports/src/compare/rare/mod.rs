@@ -7,7 +7,7 @@
 //! coefficient of variation ([`estimate`]):
 //!
 //! - a rare-event side: its estimator's p̂_fail, δ and interval
-//!   ([`RareSummary`], what `campaign summary` prints);
+//!   ([`RareReport`], what `campaign summary` prints);
 //! - a plain Monte Carlo side: p̂ = k/n (k runs with margin < 0, or
 //!   `success` false where a part predates the margin), δ = √((1 − p̂)/(n p̂)),
 //!   the exact Clopper–Pearson interval; no point estimate when k = 0.
@@ -38,13 +38,12 @@ pub mod estimate;
 pub(crate) mod markdown;
 mod monte_carlo;
 pub mod ratio;
-pub mod summary;
 
 use serde::{Deserialize, Serialize};
 
 pub use estimate::FailureEstimate;
+pub use gauntlet_engine::campaign::rare_report::{LevelReport, RareReport, StratumReport};
 pub use ratio::{ratio_test, RatioTest};
-pub use summary::{RareLevel, RareStratum, RareSummary};
 
 use super::{comparable, compare, Bootstrap, CompareError, Comparison, Gate, Side, Verdict};
 
@@ -56,7 +55,27 @@ pub struct EstimatedSide<'a> {
     pub side: Side<'a>,
     /// Its estimator's report: required for a `[rare_event]` campaign,
     /// refused for any other.
-    pub rare: Option<&'a RareSummary>,
+    pub rare: Option<&'a RareReport>,
+}
+
+impl<'a> EstimatedSide<'a> {
+    /// A whole campaign (no variant) as a side, labelled by its id.
+    pub fn whole(
+        id: &'a str,
+        spec: &'a gauntlet_engine::campaign::spec::CampaignSpec,
+        parts: &'a [std::path::PathBuf],
+        rare: Option<&'a RareReport>,
+    ) -> Self {
+        EstimatedSide {
+            side: Side {
+                label: id,
+                spec,
+                parts,
+                variant: None,
+            },
+            rare,
+        }
+    }
 }
 
 /// The comparison by failure probability, in [`Comparison::failure_probability`].
@@ -289,7 +308,7 @@ fn side_estimate(name: &str, s: &EstimatedSide<'_>) -> Result<FailureEstimate, C
 
 /// Each stratum side by side, when both are rare-event campaigns with the
 /// same strata (faults and probabilities).
-fn strata(b: Option<&RareSummary>, c: Option<&RareSummary>) -> Option<Vec<StratumPair>> {
+fn strata(b: Option<&RareReport>, c: Option<&RareReport>) -> Option<Vec<StratumPair>> {
     let (b, c) = (b?, c?);
     let same = b.strata.len() == c.strata.len()
         && b.strata
@@ -299,7 +318,7 @@ fn strata(b: Option<&RareSummary>, c: Option<&RareSummary>) -> Option<Vec<Stratu
     if !same {
         return None;
     }
-    let side = |s: &RareStratum| StratumSide {
+    let side = |s: &StratumReport| StratumSide {
         p: s.p,
         cov: s.cov,
         lower95: s.lower95,

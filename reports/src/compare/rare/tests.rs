@@ -11,10 +11,10 @@ fn gate(toml: &str) -> Gate {
 
 /// A one-stratum rare-event report with p̂, δ and (for untrusted parts)
 /// the probability only bounded.
-fn rare(p: f64, cov: f64, uninformative: f64) -> RareSummary {
+fn rare(p: f64, cov: f64, uninformative: f64) -> RareReport {
     let sigma = (1.0f64 + cov * cov).ln().sqrt();
     let z = 1.959_963_984_540_054;
-    RareSummary {
+    RareReport {
         method: gauntlet_engine::campaign::rare_event::RareMethod::SubsetSimulation,
         finished: true,
         p_fail: Some(p),
@@ -24,7 +24,7 @@ fn rare(p: f64, cov: f64, uninformative: f64) -> RareSummary {
         omitted_probability: 0.0,
         uninformative_probability: Some(uninformative),
         runs: 1000,
-        strata: vec![RareStratum {
+        strata: vec![StratumReport {
             stratum: 0,
             faults: "no dispersed fault".into(),
             probability: 1.0 - uninformative,

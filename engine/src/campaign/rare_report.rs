@@ -1,20 +1,21 @@
-//! A `[rare_event]` campaign's estimate as its estimator reports it: the
-//! `rare_event` object of `gauntlet campaign summary --json` and of
-//! `/stats` (gauntlet-campaign's `RareReport`).
+//! A `[rare_event]` campaign's estimate as its estimator reports it: what
+//! `campaign.json`, `campaign summary --json` and `/stats` hold under
+//! `rare_event`, and what `compare` and `report` read — never the raw
+//! failure fraction of its runs, which the estimator's adaptive sampling
+//! biases on purpose.
 //!
-//! This crate reads Parquet and flies nothing: rebuilding the estimators
-//! from the stored margins (which is how that report is made, checking
-//! every row against the point its estimator asked for) belongs to
-//! gauntlet-campaign, so the caller computes the report and hands it over
-//! in this shape. Unknown fields are ignored, so the summary may grow.
+//! gauntlet-campaign builds it by replaying the estimators from the stored
+//! margins (checking every row against the point its estimator asked
+//! for); the type lives here so that the readers need not depend on the
+//! crate that flies. Unknown fields are ignored when it is read back, so
+//! it may grow.
 
-use gauntlet_engine::campaign::rare_event::RareMethod;
+use crate::campaign::rare_event::RareMethod;
 use serde::{Deserialize, Deserializer, Serialize};
-use statrs::distribution::{ContinuousCDF, Normal};
 
 /// The estimate of p_fail = Σ_s P_s p_s over the fault strata.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RareSummary {
+pub struct RareReport {
     /// `subset_simulation` or `importance_sampling`.
     pub method: RareMethod,
     /// Whether every stratum's estimator has finished.
@@ -36,12 +37,12 @@ pub struct RareSummary {
     /// Runs flown and recorded.
     pub runs: u64,
     /// The strata.
-    pub strata: Vec<RareStratum>,
+    pub strata: Vec<StratumReport>,
 }
 
 /// One fault stratum.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RareStratum {
+pub struct StratumReport {
     /// Its number (`rare_stratum`).
     pub stratum: u32,
     /// Its faults, in words.
@@ -65,7 +66,7 @@ pub struct RareStratum {
     /// Runs flown in it.
     pub runs: u64,
     /// Subset simulation's levels or importance sampling's stages.
-    pub levels: Vec<RareLevel>,
+    pub levels: Vec<LevelReport>,
     /// Importance sampling: Kish's effective sample size of the final stage.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub effective_sample_size: Option<f64>,
@@ -76,7 +77,7 @@ pub struct RareStratum {
 
 /// A level (subset simulation) or stage (importance sampling).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RareLevel {
+pub struct LevelReport {
     /// Its number (`rare_level`).
     pub level: u32,
     /// Subset simulation: b_j, the threshold its seeds' level is split at
@@ -102,15 +103,7 @@ fn nan_for_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
-/// A method in words: "subset simulation", "importance sampling".
-pub fn method_words(m: RareMethod) -> &'static str {
-    match m {
-        RareMethod::SubsetSimulation => "subset simulation",
-        RareMethod::ImportanceSampling => "importance sampling",
-    }
-}
-
-impl RareStratum {
+impl StratumReport {
     /// Whether its estimate enters p̂: finished, converged, with enough
     /// effective samples, and a failure seen — the rule by which the
     /// estimator's report combines the strata.
@@ -141,7 +134,7 @@ impl RareStratum {
     }
 }
 
-impl RareSummary {
+impl RareReport {
     /// The probability its interval adds above the log-normal one: the
     /// strata without a trusted estimate and those not flown.
     pub fn bounded_only(&self) -> f64 {
@@ -160,7 +153,7 @@ impl RareSummary {
         let raise = self.bounded_only();
         match self.cov.filter(|c| c.is_finite() && p > 0.0) {
             Some(cov) => {
-                let z = Normal::standard().inverse_cdf(level);
+                let z = gauntlet_rare::normal::quantile(level);
                 let sigma = (1.0 + cov * cov).ln().sqrt();
                 [
                     p * (-z * sigma).exp(),
@@ -178,7 +171,7 @@ mod tests {
 
     /// The `rare_event` object `campaign summary --json` printed for a
     /// two-stratum subset simulation (cli/tests/cli/rare.rs's campaign).
-    pub(crate) const SUMMARY: &str = r#"{
+    const SUMMARY: &str = r#"{
       "method": "subset_simulation", "finished": true,
       "p_fail": 0.0125, "cov": 0.2, "lower95": 0.008478835, "upper95": 0.018428239,
       "omitted_probability": 0.0, "uninformative_probability": 0.0, "runs": 560,
@@ -197,12 +190,12 @@ mod tests {
 
     #[test]
     fn the_summary_json_reads_back_with_null_as_nan_and_unknown_fields_ignored() {
-        let s: RareSummary = serde_json::from_str(SUMMARY).unwrap();
+        let s: RareReport = serde_json::from_str(SUMMARY).unwrap();
         assert_eq!(s.method, RareMethod::SubsetSimulation);
         assert_eq!(s.strata.len(), 2);
         assert!(s.strata[1].levels[0].threshold.is_nan());
         assert_eq!(s.strata[0].levels[1].acceptance, Some(0.4));
-        assert!(s.strata.iter().all(RareStratum::trusted));
+        assert!(s.strata.iter().all(StratumReport::trusted));
     }
 
     #[test]
@@ -210,7 +203,7 @@ mod tests {
         // p̂ = 0.0125, δ = 0.2: σ = √ln 1.04 = 0.19804220, 1.959964σ =
         // 0.38815558, so [0.0125·e^−0.38816, 0.0125·e^0.38816] =
         // [0.00847884, 0.01842824] (Python's math).
-        let mut s: RareSummary = serde_json::from_str(SUMMARY).unwrap();
+        let mut s: RareReport = serde_json::from_str(SUMMARY).unwrap();
         let [lo, hi] = s.bounds(0.975);
         assert!((lo / 0.008_478_84 - 1.0).abs() < 1e-6, "{lo}");
         assert!((hi / 0.018_428_24 - 1.0).abs() < 1e-6, "{hi}");
@@ -227,7 +220,7 @@ mod tests {
 
     #[test]
     fn strata_say_why_they_are_not_trusted() {
-        let s: RareSummary = serde_json::from_str(SUMMARY).unwrap();
+        let s: RareReport = serde_json::from_str(SUMMARY).unwrap();
         let mut st = s.strata[0].clone();
         st.converged = Some(false);
         assert!(st
