@@ -48,6 +48,7 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    default_sigpipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Compare(a) => compare::run(a).map(std::process::ExitCode::from),
@@ -69,5 +70,20 @@ fn main() -> std::process::ExitCode {
             eprintln!("error: {e:#}");
             std::process::ExitCode::from(2)
         }
+    }
+}
+
+/// A closed pipe ends the process quietly, as it ends `cat` or `grep`
+/// (`gauntlet campaign schema | head -3`). Rust starts with SIGPIPE
+/// ignored, so a write to a closed pipe fails and `println!` panics
+/// instead. Sockets are not affected: on Linux the standard library sends
+/// with MSG_NOSIGNAL, so the HTTP service and the object-store client still
+/// see a broken connection as an error, not a signal.
+fn default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first in main, before any thread exists; SIG_DFL is a
+    // valid disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

@@ -137,6 +137,10 @@ fn main() {
         centres: vec![vec![2.5 / std::f64::consts::SQRT_2, 0.0]],
         std: 1.0,
     };
+    let mut diagonal = ce.clone();
+    diagonal.family = Family::Diagonal;
+    let mut gm = ce.clone();
+    gm.family = Family::GaussianMixture { components: 2 };
     let (b5, b7) = (4.2649, 5.1993);
     let rows: Vec<(&str, Case, Method)> = vec![
         ("SuS pCN", lin(b5, 2), Method::Subset(sus)),
@@ -176,6 +180,42 @@ fn main() {
             Case::U(Analytic::TwoRegions { beta: 4.0, dim: 2 }),
             Method::Importance(two),
         ),
+        (
+            "IS CE diagonal",
+            Case::U(Analytic::TwoRegions { beta: 4.0, dim: 2 }),
+            Method::Importance(diagonal.clone()),
+        ),
+        (
+            "IS CE diagonal",
+            Case::U(Analytic::TwoRegions {
+                beta: 4.0,
+                dim: 100,
+            }),
+            Method::Importance(diagonal.clone()),
+        ),
+        (
+            "IS CE mixture K=2",
+            Case::U(Analytic::TwoRegions { beta: 4.0, dim: 2 }),
+            Method::Importance(gm.clone()),
+        ),
+        (
+            "IS CE mixture K=2",
+            Case::U(Analytic::TwoRegions {
+                beta: 4.0,
+                dim: 100,
+            }),
+            Method::Importance(gm.clone()),
+        ),
+        (
+            "IS CE mixture K=2",
+            lin(b5, 2),
+            Method::Importance(gm.clone()),
+        ),
+        (
+            "IS CE mixture K=2",
+            lin(b5, 100),
+            Method::Importance(gm.clone()),
+        ),
         ("SuS pCN", Case::Mixed(2.5), Method::Subset(sus)),
         ("SuS pCN", Case::Mixed(3.0), Method::Subset(sus)),
         ("SuS pCN", Case::Mixed(b5), Method::Subset(sus)),
@@ -185,7 +225,19 @@ fn main() {
         ("SuS MMA", Case::StreamOnly(2.5), Method::Subset(mma)),
         ("IS CE", Case::Mixed(2.5), Method::Importance(ce.clone())),
         ("IS centre", Case::Mixed(2.5), Method::Importance(centre2)),
+        (
+            "IS CE mixture K=2",
+            Case::Mixed(2.5),
+            Method::Importance(gm),
+        ),
     ];
+    // An optional second argument keeps only the rows whose method
+    // contains it (`cov_check 200 mixture`).
+    let only = std::env::args().nth(2);
+    let rows: Vec<_> = rows
+        .into_iter()
+        .filter(|(label, _, _)| only.as_deref().map_or(true, |o| label.contains(o)))
+        .collect();
     println!(
         "| method | case | exact p | mean p̂ | empirical CoV | mean reported CoV | ratio | 95 % coverage | trusted | mean g evals |"
     );

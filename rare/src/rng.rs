@@ -22,6 +22,9 @@ pub(crate) enum Domain {
     /// Importance sampling's stream seeds: (stage, index), separate from
     /// [`Domain::Importance`] for the same reason.
     ImportanceStream = 4,
+    /// The cross-entropy update's own draws (a Gaussian mixture's k-means++
+    /// start): (stage, 0).
+    ImportanceFit = 5,
 }
 
 /// A generator for (seed, domain, major, a, b). The 256-bit ChaCha key is the

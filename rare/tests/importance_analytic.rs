@@ -155,6 +155,33 @@ fn mixture_around_handed_over_failure_points_covers_both_regions() {
     check_coverage(Analytic::TwoRegions { beta, dim: 2 }, c);
 }
 
+/// Two regions, u₁ > 4 and u₁ < −4: a mixture fitted by EM from N(0, I)
+/// gives each its component (rare/README.md's cov_check rows), in 2 and in
+/// 100 dimensions, where the 99 others stay at the prior.
+#[test]
+fn gaussian_mixture_from_the_prior_covers_both_regions() {
+    let mut c = config();
+    c.family = Family::GaussianMixture { components: 2 };
+    for dim in [2, 100] {
+        check_coverage(Analytic::TwoRegions { beta: 4.0, dim }, c.clone());
+    }
+}
+
+#[test]
+fn gaussian_mixture_with_one_region_still_covers_it() {
+    // K = 3 components for one region: EM splits it or drops the spare
+    // components; either way the estimate holds.
+    let mut c = config();
+    c.family = Family::GaussianMixture { components: 3 };
+    check_coverage(
+        Analytic::Linear {
+            beta: 4.2649,
+            dim: 2,
+        },
+        c,
+    );
+}
+
 #[test]
 fn final_weights_alone_reproduce_the_estimate() {
     // Two inputs: in 100 the screened cross-entropy finds no failure (an

@@ -342,3 +342,23 @@ fn the_margin_is_negative_exactly_on_failures_and_can_be_chosen() {
         "{err}"
     );
 }
+
+/// Output into a pipe whose reader is gone (`gauntlet campaign schema |
+/// head -1` once head has exited) ends the process by SIGPIPE, as it ends
+/// `cat`, with nothing on stderr — not a `println!` panic. The pipe's read
+/// end is closed before the process starts, so its first write meets it.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_gauntlet"))
+        .args(["campaign", "schema"])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // 13: SIGPIPE on Linux (signal(7)).
+    assert_eq!(out.status.signal(), Some(13), "{:?}: {stderr}", out.status);
+}

@@ -10,10 +10,28 @@ use std::process::Command;
 
 use super::support::{gauntlet, gauntlet_ok, repo, rows, spawn_until_parts, stdout_json, temp_dir};
 
+/// Half the flights lose one rotor: two fault strata.
+const NONE_OR_ONE_FAULT: &str =
+    "count = { dist = \"choice\", values = [0, 1], weights = [0.5, 0.5] }";
+
+/// Every flight loses one rotor: one fault stratum.
+const ONE_FAULT: &str = "count = { dist = \"fixed\", value = 1 }";
+
 /// A campaigns directory holding `short.toml` (hover-gust cut to 4 s) and
 /// a spec `spec.toml` with `rare` as its `[rare_event]` table and failure
-/// beyond `limit_m` from the hover point.
+/// beyond `limit_m` from the hover point, half the flights losing a rotor.
 fn setup(base: &Path, runs: u64, limit_m: f64, rare: &str) -> (PathBuf, PathBuf) {
+    setup_with_faults(base, runs, limit_m, NONE_OR_ONE_FAULT, rare)
+}
+
+/// [`setup`] with `count` as the `[faults]` count.
+fn setup_with_faults(
+    base: &Path,
+    runs: u64,
+    limit_m: f64,
+    count: &str,
+    rare: &str,
+) -> (PathBuf, PathBuf) {
     let campaigns = base.join("campaigns");
     std::fs::create_dir_all(&campaigns).unwrap();
     let hover = repo().join("campaigns/rare/hover-gust.toml");
@@ -36,7 +54,7 @@ fn setup(base: &Path, runs: u64, limit_m: f64, rare: &str) -> (PathBuf, PathBuf)
              gust_horizontal_from_deg = {{ dist = \"uniform\", low = 0.0, high = 360.0 }}\n\
              gust_horizontal_onset_s = {{ dist = \"uniform\", low = 0.5, high = 2.0 }}\n\
              gust_horizontal_duration_s = {{ dist = \"fixed\", value = 2.0 }}\n\
-             [faults]\ncount = {{ dist = \"choice\", values = [0, 1], weights = [0.5, 0.5] }}\n\
+             [faults]\n{count}\n\
              onset_s = {{ dist = \"uniform\", low = 0.5, high = 2.0 }}\n\
              [margin]\nmetric = \"max_cross_track_m\"\nbelow = {limit_m}\n\
              [rare_event]\n{rare}\n"
@@ -323,4 +341,90 @@ fn bad_rare_event_specs_name_their_field_and_exit_2() {
         "{}",
         stderr(&out)
     );
+}
+
+/// scripts/rare_repeat.py flies the spec under seeds FIRST.. and prints,
+/// per repetition, what that campaign's own summary says (p̂, interval,
+/// whether it holds the reference) and their mean; a second call reads the
+/// finished repetitions instead of flying them again.
+#[test]
+fn rare_repeat_reports_each_repetition_as_its_summary_does() {
+    let base = temp_dir("rare-repeat");
+    let (campaigns, spec) = setup_with_faults(
+        base.path(),
+        400,
+        1.5,
+        ONE_FAULT,
+        "method = \"importance_sampling\"\nn_per_stage = 100",
+    );
+    let out = base.path().join("reps");
+    let reference = 0.02;
+    let repeat = || {
+        let o = Command::new(super::support::python_with_polars())
+            .arg(repo().join("scripts/rare_repeat.py"))
+            .arg(&spec)
+            .args(["--reps", "3", "--first-seed", "11", "--reference", "0.02"])
+            .args(["--gauntlet", env!("CARGO_BIN_EXE_gauntlet")])
+            .arg("--campaigns")
+            .arg(&campaigns)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let text = repeat();
+    let cell = |line: &str, i: usize| line.split('|').nth(i + 1).unwrap().trim().to_string();
+    let mut ps = Vec::new();
+    for seed in 11..14 {
+        let dir = out.join(format!("seed-{seed}"));
+        let s = stdout_json(&gauntlet_ok(&[
+            "campaign",
+            "summary",
+            dir.to_str().unwrap(),
+            "--json",
+        ]));
+        let st = &s["rare_event"]["strata"][0];
+        let (p, lo, hi) = (
+            st["p"].as_f64().unwrap(),
+            st["lower95"].as_f64().unwrap(),
+            st["upper95"].as_f64().unwrap(),
+        );
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| {seed} |")))
+            .unwrap_or_else(|| panic!("no row for seed {seed}: {text}"));
+        let printed: f64 = cell(line, 1).parse().unwrap();
+        assert!((printed / p - 1.0).abs() < 1e-3, "{line} vs p = {p}");
+        let holds = if lo <= reference && reference <= hi {
+            "yes"
+        } else {
+            "no"
+        };
+        assert_eq!(cell(line, 6), holds, "{line}");
+        ps.push(p);
+    }
+    assert!(
+        ps[0] != ps[1] && ps[1] != ps[2],
+        "three seeds, three estimates: {ps:?}"
+    );
+    let mean = ps.iter().sum::<f64>() / 3.0;
+    let printed: f64 = text
+        .split("mean p̂ ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((printed / mean - 1.0).abs() < 1e-3, "{text}");
+    // Finished repetitions are read, not flown again.
+    let parts = |seed: u32| {
+        std::fs::read_dir(out.join(format!("seed-{seed}/runs")))
+            .unwrap()
+            .count()
+    };
+    let before: Vec<usize> = (11..14).map(parts).collect();
+    assert_eq!(repeat(), text);
+    assert_eq!((11..14).map(parts).collect::<Vec<_>>(), before);
 }

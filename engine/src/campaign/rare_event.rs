@@ -77,7 +77,8 @@ pub struct RareEventSpec {
     /// Importance sampling: most cross-entropy stages (default 20).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_stages: Option<usize>,
-    /// Importance sampling: `mean_shift` (default), `diagonal` or `mixture`.
+    /// Importance sampling: `mean_shift` (default), `diagonal`,
+    /// `gaussian_mixture` or `mixture`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub family: Option<FamilyKind>,
     /// Importance sampling with `family = "mixture"`: the centres in
@@ -87,6 +88,10 @@ pub struct RareEventSpec {
     /// The mixture components' standard deviation (default 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub std: Option<f64>,
+    /// Importance sampling with `family = "gaussian_mixture"`: the most
+    /// components K (default [`DEFAULT_COMPONENTS`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub components: Option<usize>,
     /// Importance sampling with a Gaussian family: keep the prior on the
     /// inputs the failure does not visibly depend on (default true;
     /// `gauntlet_rare::ImportanceConfig::screen`).
@@ -179,9 +184,14 @@ pub enum FamilyKind {
     MeanShift,
     /// A Gaussian with a fitted mean and diagonal covariance.
     Diagonal,
+    /// A mixture of diagonal Gaussians fitted by EM from N(0, I).
+    GaussianMixture,
     /// A Gaussian mixture started at `centres`.
     Mixture,
 }
+
+/// `rare_event.components` when not given.
+pub const DEFAULT_COMPONENTS: usize = 3;
 
 /// The estimator a stratum runs, configured for its dimension.
 #[derive(Debug, Clone, PartialEq)]
@@ -337,6 +347,7 @@ impl RareEventSpec {
             ("family", self.family.is_some()),
             ("centres", self.centres.is_some()),
             ("std", self.std.is_some()),
+            ("components", self.components.is_some()),
             ("screen", self.screen.is_some()),
         ];
         let foreign: &[(&str, bool)] = match self.method {
@@ -379,6 +390,12 @@ impl RareEventSpec {
             return Err(ConfigError::new(
                 format!("rare_event.{name}"),
                 "applies to family = \"mixture\" only",
+            ));
+        }
+        if self.components.is_some() && self.family != Some(FamilyKind::GaussianMixture) {
+            return Err(ConfigError::new(
+                "rare_event.components",
+                "applies to family = \"gaussian_mixture\" only",
             ));
         }
         if mixture && self.centres.is_none() {
@@ -457,6 +474,9 @@ impl RareEventSpec {
                 c.family = match self.family.unwrap_or(FamilyKind::MeanShift) {
                     FamilyKind::MeanShift => Family::MeanShift,
                     FamilyKind::Diagonal => Family::Diagonal,
+                    FamilyKind::GaussianMixture => Family::GaussianMixture {
+                        components: self.components.unwrap_or(DEFAULT_COMPONENTS),
+                    },
                     FamilyKind::Mixture => Family::Mixture {
                         centres: self.centres.clone().unwrap_or_default(),
                         std: self.std.unwrap_or(1.0),
@@ -810,6 +830,31 @@ mod tests {
             )),
             "rare_event.n_per_stage"
         );
+        // `components` belongs to the EM mixture, and K is 1–16.
+        let is = "[rare_event]\nmethod = \"importance_sampling\"\nn_per_stage = 200\n";
+        assert_eq!(
+            field_of(&format!(
+                "{MASS}{is}family = \"diagonal\"\ncomponents = 2\n"
+            )),
+            "rare_event.components"
+        );
+        for k in [0, 17] {
+            assert_eq!(
+                field_of(&format!(
+                    "{MASS}{is}family = \"gaussian_mixture\"\ncomponents = {k}\n"
+                )),
+                "rare_event.components"
+            );
+        }
+        let c = campaign(&format!(
+            "{MASS}{is}family = \"gaussian_mixture\"\ncomponents = 2\n"
+        ))
+        .unwrap();
+        let plan = c.rare_plan().unwrap();
+        let EstimatorConfig::Importance(c) = &plan.strata[0].estimator else {
+            panic!("importance sampling")
+        };
+        assert_eq!(c.family, Family::GaussianMixture { components: 2 });
         assert_eq!(
             field_of(&format!("{MASS}{SS}stream_refresh = 1.5\n")),
             "rare_event.stream_refresh"

@@ -23,7 +23,21 @@ pub enum Family {
         /// The components' standard deviation s.
         std: f64,
     },
+    /// q = Σ_k π_k N(μ_k, diag σ_k²), K components fitted to each stage's
+    /// elites by weighted EM from N(0, I) (Kurtz & Song 2013; Geyer,
+    /// Papaioannou & Straub 2019): one component per failure region where
+    /// a single Gaussian settles on one region and starves the others.
+    /// Screened as [`Family::Diagonal`] is, coordinate by coordinate over
+    /// all the elites: a coordinate the failure does not depend on stays
+    /// N(0, 1) in every component, and EM sees only the others.
+    GaussianMixture {
+        /// K, the most components (fewer when the elites are fewer).
+        components: usize,
+    },
 }
+
+/// The most components [`Family::GaussianMixture`] accepts.
+pub const MAX_COMPONENTS: usize = 16;
 
 /// Importance-sampling settings (`[rare_event]` with
 /// `method = "importance_sampling"`).
@@ -105,6 +119,14 @@ impl ImportanceConfig {
                 "rare_event.max_stages",
                 "must be at least 1, got 0",
             ));
+        }
+        if let Family::GaussianMixture { components } = self.family {
+            if !(1..=MAX_COMPONENTS).contains(&components) {
+                return Err(invalid(
+                    "rare_event.components",
+                    format!("must be between 1 and {MAX_COMPONENTS}, got {components}"),
+                ));
+            }
         }
         if let Family::Mixture { centres, std } = &self.family {
             if centres.is_empty() {

@@ -15,6 +15,15 @@ pub enum Density {
         /// Per-coordinate standard deviations.
         std: Vec<f64>,
     },
+    /// Σ_k weights_k · N(means_k, diag stds_k²): [`Family::GaussianMixture`].
+    GaussianMixture {
+        /// Component weights π_k (sum 1).
+        weights: Vec<f64>,
+        /// Component means.
+        means: Vec<Vec<f64>>,
+        /// Component standard deviations, per coordinate.
+        stds: Vec<Vec<f64>>,
+    },
     /// Σ_k weights_k · N(centres_k, std² I).
     Mixture {
         /// Component weights π_k (sum 1).
@@ -28,7 +37,7 @@ pub enum Density {
 
 /// Smallest standard deviation a diagonal update may produce: keeps q from
 /// collapsing onto a few elite points.
-const MIN_STD: f64 = 0.05;
+pub(crate) const MIN_STD: f64 = 0.05;
 
 impl Density {
     /// The starting density of a family: N(0, I), or the mixture at its
@@ -44,19 +53,20 @@ impl Density {
                 centres: centres.clone(),
                 std: *std,
             },
+            // One component, the prior: the first update splits it.
+            Family::GaussianMixture { .. } => Density::GaussianMixture {
+                weights: vec![1.0],
+                means: vec![vec![0.0; dim]],
+                stds: vec![vec![1.0; dim]],
+            },
         }
     }
 
     /// ln q(u).
     pub fn log_pdf(&self, u: &[f64]) -> f64 {
         match self {
-            Density::Gaussian { mean, std } => u
-                .iter()
-                .zip(mean)
-                .zip(std)
-                .map(|((x, m), s)| -0.5 * ((x - m) / s).powi(2) - s.ln() - HALF_LN_2PI)
-                .sum(),
-            Density::Mixture { .. } => {
+            Density::Gaussian { mean, std } => diagonal_log_pdf(u, mean, std),
+            Density::Mixture { .. } | Density::GaussianMixture { .. } => {
                 let logs = self.component_logs(u);
                 log_sum_exp(&logs)
             }
@@ -65,6 +75,24 @@ impl Density {
 
     /// ln(π_k N_k(u)) for every component (−∞ for a zero weight).
     fn component_logs(&self, u: &[f64]) -> Vec<f64> {
+        if let Density::GaussianMixture {
+            weights,
+            means,
+            stds,
+        } = self
+        {
+            return weights
+                .iter()
+                .zip(means.iter().zip(stds))
+                .map(|(&w, (m, s))| {
+                    if w <= 0.0 {
+                        f64::NEG_INFINITY
+                    } else {
+                        w.ln() + diagonal_log_pdf(u, m, s)
+                    }
+                })
+                .collect();
+        }
         let Density::Mixture {
             weights,
             centres,
@@ -100,20 +128,23 @@ impl Density {
                 centres,
                 std,
             } => {
-                let r: f64 = rng.gen();
-                let mut acc = 0.0;
-                let mut k = weights.len() - 1;
-                for (i, w) in weights.iter().enumerate() {
-                    acc += w;
-                    if r < acc {
-                        k = i;
-                        break;
-                    }
-                }
+                let k = pick(weights, rng.gen());
                 normal::draw(rng, dim)
                     .into_iter()
                     .zip(&centres[k])
                     .map(|(x, m)| m + std * x)
+                    .collect()
+            }
+            Density::GaussianMixture {
+                weights,
+                means,
+                stds,
+            } => {
+                let k = pick(weights, rng.gen());
+                normal::draw(rng, dim)
+                    .into_iter()
+                    .zip(means[k].iter().zip(&stds[k]))
+                    .map(|(x, (m, s))| m + s * x)
                     .collect()
             }
         }
@@ -150,12 +181,13 @@ impl Density {
     /// only chooses q (in the spirit of the failure-informed dimension
     /// reduction of Uribe, Papaioannou, Marzouk & Straub 2021, SIAM/ASA
     /// J. Uncertainty Quantif. 9, coordinate by coordinate).
-    pub(crate) fn update(
+    pub(crate) fn update<R: Rng>(
         &self,
         family: &Family,
         screen: bool,
         elite: &[&[f64]],
         log_w: &[f64],
+        rng: &mut R,
     ) -> Self {
         let top = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let w: Vec<f64> = log_w.iter().map(|l| (l - top).exp()).collect();
@@ -185,21 +217,27 @@ impl Density {
                 };
                 if screen {
                     let n_e = total * total / w.iter().map(|w| w * w).sum::<f64>();
-                    let z = super::config::SCREEN_Z;
                     for i in 0..dim {
                         if old_mean[i] != 0.0 || old_std[i] != 1.0 {
                             continue; // moved at an earlier stage: it follows the fit
                         }
-                        let mean_moves = mean[i].abs() > z * (var[i] / n_e).sqrt();
-                        let var_moves = *family == Family::Diagonal
-                            && (var[i] - 1.0).abs() > z * var[i].max(1.0) * (2.0 / n_e).sqrt();
-                        if !mean_moves && !var_moves {
+                        if !stands_out(mean[i], var[i], n_e, *family == Family::Diagonal) {
                             mean[i] = 0.0;
                             std[i] = 1.0;
                         }
                     }
                 }
                 Density::Gaussian { mean, std }
+            }
+            Density::GaussianMixture {
+                weights,
+                means,
+                stds,
+            } => {
+                let Family::GaussianMixture { components } = family else {
+                    unreachable!("a Gaussian mixture density comes from its family")
+                };
+                super::mixture_fit::fit(weights, means, stds, *components, screen, elite, &w, rng)
             }
             Density::Mixture {
                 weights,
@@ -255,16 +293,7 @@ impl Density {
         match (self, family) {
             (Density::Gaussian { mean, std }, Family::Diagonal) => Density::Gaussian {
                 mean: mean.clone(),
-                std: std
-                    .iter()
-                    .map(|&s| {
-                        if s < 1.0 {
-                            (FINAL_WIDENING * s).min(1.0)
-                        } else {
-                            s
-                        }
-                    })
-                    .collect(),
+                std: widened(std),
             },
             _ => self.clone(),
         }
@@ -274,8 +303,54 @@ impl Density {
 /// How much [`Density::widened_for_final`] widens a narrowed coordinate.
 pub const FINAL_WIDENING: f64 = 2.0;
 
+/// The screening test: whether a coordinate's weighted elite `mean` (and,
+/// with `variance_too`, its variance `var`) stands more than
+/// [`SCREEN_Z`](super::config::SCREEN_Z) standard errors from the prior's
+/// (0, 1), with `n_e` effective elites: √(v/n_e) for the mean,
+/// max(v, 1)·√(2/n_e) for the variance.
+pub(crate) fn stands_out(mean: f64, var: f64, n_e: f64, variance_too: bool) -> bool {
+    let z = super::config::SCREEN_Z;
+    mean.abs() > z * (var / n_e).sqrt()
+        || (variance_too && (var - 1.0).abs() > z * var.max(1.0) * (2.0 / n_e).sqrt())
+}
+
+/// Each standard deviation below 1 times [`FINAL_WIDENING`], at most 1.
+pub(crate) fn widened(std: &[f64]) -> Vec<f64> {
+    std.iter()
+        .map(|&s| {
+            if s < 1.0 {
+                (FINAL_WIDENING * s).min(1.0)
+            } else {
+                s
+            }
+        })
+        .collect()
+}
+
+/// ln N(u; mean, diag std²).
+pub(crate) fn diagonal_log_pdf(u: &[f64], mean: &[f64], std: &[f64]) -> f64 {
+    u.iter()
+        .zip(mean)
+        .zip(std)
+        .map(|((x, m), s)| -0.5 * ((x - m) / s).powi(2) - s.ln() - HALF_LN_2PI)
+        .sum()
+}
+
+/// The index k with Σ_{j<k} w_j ≤ r < Σ_{j≤k} w_j (the last one when
+/// rounding leaves r beyond the total).
+pub(crate) fn pick(weights: &[f64], r: f64) -> usize {
+    let mut acc = 0.0;
+    for (i, w) in weights.iter().enumerate() {
+        acc += w;
+        if r < acc {
+            return i;
+        }
+    }
+    weights.len() - 1
+}
+
 /// ln Σ e^{x_i}, stable; −∞ for an empty or all −∞ input.
-fn log_sum_exp(xs: &[f64]) -> f64 {
+pub(crate) fn log_sum_exp(xs: &[f64]) -> f64 {
     let top = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if top == f64::NEG_INFINITY {
         return top;
@@ -286,6 +361,10 @@ fn log_sum_exp(xs: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn rng() -> rand_chacha::ChaCha20Rng {
+        rand::SeedableRng::seed_from_u64(1)
+    }
 
     #[test]
     fn standard_gaussian_log_pdf_is_the_nominal_density() {
@@ -319,7 +398,7 @@ mod tests {
         let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
         let q = Density::initial(&Family::Diagonal, 3);
         let Density::Gaussian { mean, std } =
-            q.update(&Family::Diagonal, true, &elite, &vec![0.0; n])
+            q.update(&Family::Diagonal, true, &elite, &vec![0.0; n], &mut rng())
         else {
             panic!("a Gaussian stays Gaussian")
         };
@@ -332,7 +411,7 @@ mod tests {
         // Mean shift: coordinate 2's variance is not a reason to move it.
         let q = Density::initial(&Family::MeanShift, 3);
         let Density::Gaussian { mean, std } =
-            q.update(&Family::MeanShift, true, &elite, &vec![0.0; n])
+            q.update(&Family::MeanShift, true, &elite, &vec![0.0; n], &mut rng())
         else {
             panic!("a Gaussian stays Gaussian")
         };
@@ -350,7 +429,7 @@ mod tests {
         };
         let (a, b) = ([0.4, 1.0], [0.6, -1.0]);
         let Density::Gaussian { mean, std } =
-            q.update(&Family::Diagonal, true, &[&a, &b], &[0.0, 0.0])
+            q.update(&Family::Diagonal, true, &[&a, &b], &[0.0, 0.0], &mut rng())
         else {
             panic!("a Gaussian stays Gaussian")
         };
@@ -375,7 +454,13 @@ mod tests {
     fn gaussian_update_is_the_weighted_mean() {
         let q = Density::initial(&Family::Diagonal, 1);
         let (a, b) = ([1.0], [3.0]);
-        let next = q.update(&Family::Diagonal, false, &[&a, &b], &[0.0, 3f64.ln()]);
+        let next = q.update(
+            &Family::Diagonal,
+            false,
+            &[&a, &b],
+            &[0.0, 3f64.ln()],
+            &mut rng(),
+        );
         let Density::Gaussian { mean, std } = next else {
             panic!("a Gaussian stays Gaussian")
         };

@@ -24,6 +24,7 @@
 
 pub mod config;
 mod density;
+mod mixture_fit;
 
 pub use config::{Family, ImportanceConfig};
 pub use density::Density;
@@ -239,9 +240,14 @@ impl ImportanceSampling {
         let elite: Vec<usize> = (0..n).filter(|&i| values[i] <= gamma).collect();
         let u: Vec<&[f64]> = elite.iter().map(|&i| points[i].u.as_slice()).collect();
         let log_w: Vec<f64> = elite.iter().map(|&i| points[i].log_weight).collect();
-        self.density = self
-            .density
-            .update(&self.config.family, self.config.screen, &u, &log_w);
+        let mut rng = stream(self.seed, Domain::ImportanceFit, self.stage, 0, 0);
+        self.density = self.density.update(
+            &self.config.family,
+            self.config.screen,
+            &u,
+            &log_w,
+            &mut rng,
+        );
         self.stages.push(StageSummary {
             stage: self.stage,
             n,
