@@ -236,7 +236,7 @@ fn main() {
     let only = std::env::args().nth(2);
     let rows: Vec<_> = rows
         .into_iter()
-        .filter(|(label, _, _)| only.as_deref().map_or(true, |o| label.contains(o)))
+        .filter(|(label, _, _)| only.as_deref().is_none_or(|o| label.contains(o)))
         .collect();
     println!(
         "| method | case | exact p | mean p̂ | empirical CoV | mean reported CoV | ratio | 95 % coverage | trusted | mean g evals |"

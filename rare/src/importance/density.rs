@@ -229,15 +229,11 @@ impl Density {
                 }
                 Density::Gaussian { mean, std }
             }
-            Density::GaussianMixture {
-                weights,
-                means,
-                stds,
-            } => {
+            Density::GaussianMixture { .. } => {
                 let Family::GaussianMixture { components } = family else {
                     unreachable!("a Gaussian mixture density comes from its family")
                 };
-                super::mixture_fit::fit(weights, means, stds, *components, screen, elite, &w, rng)
+                super::mixture_fit::fit(self, *components, screen, elite, &w, rng)
             }
             Density::Mixture {
                 weights,

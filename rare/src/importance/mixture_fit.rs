@@ -67,19 +67,25 @@ const EM_TOLERANCE: f64 = 1e-10;
 /// Lloyd iterations after the k-means++ seeding.
 const LLOYD_ITERATIONS: usize = 20;
 
-/// The fitted mixture; `means` and `stds` are the current components
-/// (their coordinates at (0, 1) where not moved), `w` the elites' weights
-/// W_i up to a common factor.
+/// The mixture fitted to `elite` with weights `w` (W_i up to a common
+/// factor), from `current` (a [`Density::GaussianMixture`], its
+/// coordinates at (0, 1) where not moved) and with at most `components`.
 pub(crate) fn fit<R: Rng>(
-    weights: &[f64],
-    means: &[Vec<f64>],
-    stds: &[Vec<f64>],
+    current: &Density,
     components: usize,
     screen: bool,
     elite: &[&[f64]],
     w: &[f64],
     rng: &mut R,
 ) -> Density {
+    let Density::GaussianMixture {
+        weights,
+        means,
+        stds,
+    } = current
+    else {
+        unreachable!("a Gaussian mixture is fitted from a Gaussian mixture")
+    };
     let dim = elite[0].len();
     let active = kept_coordinates(means, stds, screen, elite, w);
     let prior = || Density::GaussianMixture {
@@ -274,19 +280,19 @@ fn m_step(
     let d = x[0].len();
     let total: f64 = w.iter().sum();
     let out: Vec<(f64, Component)> = (0..k)
-        .filter_map(|c| {
+        .map(|c| {
             let rw: Vec<f64> = resp.iter().zip(w).map(|(r, wi)| r[c] * wi).collect();
             let mass: f64 = rw.iter().sum();
             if mass <= 0.0 {
                 // No elite at all: an ESS of 0, held or dropped below.
-                return Some((
+                return (
                     0.0,
                     Component {
                         weight: 0.0,
                         mean: vec![0.0; d],
                         std: vec![1.0; d],
                     },
-                ));
+                );
             }
             let ess = mass * mass / rw.iter().map(|v| v * v).sum::<f64>();
             let mean: Vec<f64> = (0..d)
@@ -303,14 +309,14 @@ fn m_step(
                     var.sqrt().max(MIN_STD)
                 })
                 .collect();
-            Some((
+            (
                 ess,
                 Component {
                     weight: mass / total,
                     mean,
                     std,
                 },
-            ))
+            )
         })
         .collect();
     let mut kept: Vec<Component> = match held {
@@ -383,29 +389,46 @@ mod tests {
         pts
     }
 
+    /// The first fit (from the prior's one component) of `pts` weighted by
+    /// `w` with at most `k` components: (weights, means, stds).
+    fn first_fit(pts: &[Vec<f64>], w: &[f64], k: usize, seed: u64) -> Fitted {
+        let d = pts[0].len();
+        refit(&[1.0], &[vec![0.0; d]], &[vec![1.0; d]], pts, w, k, seed)
+    }
+
+    type Fitted = (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+    /// A fit of `pts` from the given components.
+    fn refit(
+        weights: &[f64],
+        means: &[Vec<f64>],
+        stds: &[Vec<f64>],
+        pts: &[Vec<f64>],
+        w: &[f64],
+        k: usize,
+        seed: u64,
+    ) -> Fitted {
+        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
+        let mut rng = ChaCha20Rng::seed_from_u64(seed);
+        let current = Density::GaussianMixture {
+            weights: weights.to_vec(),
+            means: means.to_vec(),
+            stds: stds.to_vec(),
+        };
+        match fit(&current, k, true, &elite, w, &mut rng) {
+            Density::GaussianMixture {
+                weights,
+                means,
+                stds,
+            } => (weights, means, stds),
+            other => panic!("a mixture, not {other:?}"),
+        }
+    }
+
     #[test]
     fn em_finds_both_clusters_and_leaves_the_flat_coordinate_at_the_prior() {
         let pts = two_clusters();
-        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-        let w = vec![1.0; pts.len()];
-        let mut rng = ChaCha20Rng::seed_from_u64(3);
-        let Density::GaussianMixture {
-            weights,
-            means,
-            stds,
-        } = fit(
-            &[1.0],
-            &[vec![0.0; 2]],
-            &[vec![1.0; 2]],
-            2,
-            true,
-            &elite,
-            &w,
-            &mut rng,
-        )
-        else {
-            panic!("a mixture")
-        };
+        let (weights, means, stds) = first_fit(&pts, &vec![1.0; pts.len()], 2, 3);
         // The weighted ML fit of two separated clusters is each cluster's
         // share, mean and (population) standard deviation: 0.75 at +3,
         // 0.25 at −3, std ≈ 0.3 (the quantile grid's is slightly below),
@@ -423,23 +446,10 @@ mod tests {
         // The same points, the smaller cluster's weights 3 times as large:
         // the weighted proportions are 300 : 300, so ½ each.
         let pts = two_clusters();
-        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
         let w: Vec<f64> = (0..pts.len())
             .map(|j| if j < 300 { 1.0 } else { 3.0 })
             .collect();
-        let mut rng = ChaCha20Rng::seed_from_u64(5);
-        let Density::GaussianMixture { weights, .. } = fit(
-            &[1.0],
-            &[vec![0.0; 2]],
-            &[vec![1.0; 2]],
-            2,
-            true,
-            &elite,
-            &w,
-            &mut rng,
-        ) else {
-            panic!("a mixture")
-        };
+        let (weights, _, _) = first_fit(&pts, &w, 2, 5);
         assert!((weights[0] - 0.5).abs() < 1e-6 && (weights[1] - 0.5).abs() < 1e-6);
     }
 
@@ -451,21 +461,7 @@ mod tests {
             .map(|k| vec![2.0 + 0.3 * normal::quantile((k as f64 + 0.5) / 200.0)])
             .collect();
         pts.push(vec![-6.0]);
-        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-        let w = vec![1.0; pts.len()];
-        let mut rng = ChaCha20Rng::seed_from_u64(11);
-        let Density::GaussianMixture { weights, .. } = fit(
-            &[1.0],
-            &[vec![0.0]],
-            &[vec![1.0]],
-            2,
-            true,
-            &elite,
-            &w,
-            &mut rng,
-        ) else {
-            panic!("a mixture")
-        };
+        let (weights, _, _) = first_fit(&pts, &vec![1.0; pts.len()], 2, 11);
         assert_eq!(weights, vec![1.0]);
     }
 
@@ -478,25 +474,15 @@ mod tests {
         let pts: Vec<Vec<f64>> = (0..200)
             .map(|k| vec![3.2 + 0.2 * normal::quantile((k as f64 + 0.5) / 200.0)])
             .collect();
-        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-        let mut rng = ChaCha20Rng::seed_from_u64(2);
-        let Density::GaussianMixture {
-            weights,
-            means,
-            stds,
-        } = fit(
+        let (weights, means, stds) = refit(
             &[0.5, 0.5],
             &[vec![3.0], vec![-3.0]],
             &[vec![0.4], vec![0.3]],
+            &pts,
+            &[1.0; 200],
             2,
-            true,
-            &elite,
-            &vec![1.0; 200],
-            &mut rng,
-        )
-        else {
-            panic!("a mixture")
-        };
+            2,
+        );
         let held = HELD_WEIGHT / (1.0 + HELD_WEIGHT);
         assert!((weights[1] - held).abs() < 1e-9, "{weights:?}");
         assert_eq!(means[1], vec![-3.0]);
@@ -509,25 +495,7 @@ mod tests {
         let pts: Vec<Vec<f64>> = (0..500)
             .map(|k| vec![normal::quantile((k as f64 + 0.5) / 500.0)])
             .collect();
-        let elite: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-        let mut rng = ChaCha20Rng::seed_from_u64(1);
-        let q = fit(
-            &[1.0],
-            &[vec![0.0]],
-            &[vec![1.0]],
-            3,
-            true,
-            &elite,
-            &vec![1.0; 500],
-            &mut rng,
-        );
-        assert_eq!(
-            q,
-            Density::GaussianMixture {
-                weights: vec![1.0],
-                means: vec![vec![0.0]],
-                stds: vec![vec![1.0]],
-            }
-        );
+        let fitted = first_fit(&pts, &[1.0; 500], 3, 1);
+        assert_eq!(fitted, (vec![1.0], vec![vec![0.0]], vec![vec![1.0]]));
     }
 }
