@@ -42,16 +42,16 @@ def finished(d: str) -> bool:
         return False
 
 
-def by_outcome(d: str) -> tuple[float, float]:
+def by_outcome(d: str) -> tuple[float, float] | None:
     """p̂'s parts from lost vehicles and from the other failures (importance
-    sampling's final stage; NaN for another method)."""
+    sampling's final stage; None for another method)."""
     df = pl.concat(
         [pl.read_parquet(f) for f in sorted(glob.glob(os.path.join(d, "runs", "*.parquet")))],
         how="diagonal_relaxed",
     )
     fin = df.filter(pl.col("rare_final"))
     if fin.height == 0:
-        return float("nan"), float("nan")
+        return None
     x = fin.with_columns(((pl.col("margin") < 0) * pl.col("rare_log_weight").exp()).alias("x"))
     lost = x.filter(pl.col("outcome") != "completed")["x"].sum() / fin.height
     other = x.filter(pl.col("outcome") == "completed")["x"].sum() / fin.height
@@ -80,16 +80,19 @@ def main() -> None:
             spec = os.path.join(out, f"seed-{seed}.toml")
             with open(spec, "w") as f:
                 f.write(spec_with_seed(text, seed, f"{name}-seed-{seed}"))
-            subprocess.run(
+            print(f"repetition {k + 1}/{a.reps}: seed {seed}, flying into {d}", file=sys.stderr)
+            done = subprocess.run(
                 [a.gauntlet, "campaign", "run", spec, "--campaigns", a.campaigns, "--out", d],
-                check=True,
-                stdout=subprocess.DEVNULL,
+                capture_output=True,
+                text=True,
             )
+            if done.returncode != 0:
+                sys.exit(f"seed {seed}: gauntlet campaign run failed:\n{done.stderr[-2000:]}")
         rare = json.load(open(os.path.join(d, "campaign.json")))["rare"]
         if len(rare["strata"]) != 1:
             sys.exit("one fault stratum only: the per-stratum figures below assume it")
         s = rare["strata"][0]
-        lost, other = by_outcome(d)
+        split = by_outcome(d)
         trusted = bool(s.get("converged")) and s.get("reliable", True) is not False
         rows.append(
             dict(
@@ -101,18 +104,17 @@ def main() -> None:
                 trusted=trusted,
                 ess=s.get("effective_sample_size"),
                 holds=s["lower95"] <= a.reference <= s["upper95"],
-                p_lost=lost,
-                p_other=other,
+                split=split,
             )
         )
     print("| seed | p̂ | CoV | 95 % interval | trusted | ESS | holds reference | p̂ lost vehicle | p̂ other |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ess = "–" if r["ess"] is None else f"{r['ess']:.0f}"
+        split = "– | –" if r["split"] is None else f"{r['split'][0]:.2e} | {r['split'][1]:.2e}"
         print(
             f"| {r['seed']} | {r['p']:.3e} | {r['cov']:.3f} | [{r['lower95']:.3e}, {r['upper95']:.3e}] | "
-            f"{'yes' if r['trusted'] else 'no'} | {ess} | {'yes' if r['holds'] else 'no'} | "
-            f"{r['p_lost']:.2e} | {r['p_other']:.2e} |"
+            f"{'yes' if r['trusted'] else 'no'} | {ess} | {'yes' if r['holds'] else 'no'} | {split} |"
         )
     ps = [r["p"] for r in rows]
     mean = statistics.mean(ps)
@@ -124,8 +126,12 @@ def main() -> None:
     print(
         f"\nmean p̂ {mean:.3e} (reference {a.reference:.3e}); empirical CoV {empirical:.3f}, "
         f"mean stated CoV {stated:.3f} (ratio {empirical / stated:.2f}); "
-        f"intervals holding the reference {held}/{len(rows)}; trusted {n_trusted}, of which {trusted_held} hold it; "
-        f"mean p̂ from lost vehicles {statistics.mean(r['p_lost'] for r in rows):.2e}"
+        f"intervals holding the reference {held}/{len(rows)}; trusted {n_trusted}, of which {trusted_held} hold it"
+        + (
+            ""
+            if any(r["split"] is None for r in rows)
+            else f"; mean p̂ from lost vehicles {statistics.mean(r['split'][0] for r in rows):.2e}"
+        )
     )
 
 
