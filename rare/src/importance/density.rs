@@ -118,11 +118,7 @@ impl Density {
     /// One draw from q.
     pub(crate) fn sample<R: Rng>(&self, rng: &mut R, dim: usize) -> Vec<f64> {
         match self {
-            Density::Gaussian { mean, std } => normal::draw(rng, dim)
-                .into_iter()
-                .zip(mean.iter().zip(std))
-                .map(|(x, (m, s))| m + s * x)
-                .collect(),
+            Density::Gaussian { mean, std } => diagonal_draw(rng, mean, std),
             Density::Mixture {
                 weights,
                 centres,
@@ -141,11 +137,7 @@ impl Density {
                 stds,
             } => {
                 let k = pick(weights, rng.gen());
-                normal::draw(rng, dim)
-                    .into_iter()
-                    .zip(means[k].iter().zip(&stds[k]))
-                    .map(|(x, (m, s))| m + s * x)
-                    .collect()
+                diagonal_draw(rng, &means[k], &stds[k])
             }
         }
     }
@@ -198,25 +190,13 @@ impl Density {
                 mean: old_mean,
                 std: old_std,
             } => {
-                let mut mean: Vec<f64> = (0..dim)
-                    .map(|i| elite.iter().zip(&w).map(|(u, w)| w * u[i]).sum::<f64>() / total)
-                    .collect();
-                let var: Vec<f64> = (0..dim)
-                    .map(|i| {
-                        elite
-                            .iter()
-                            .zip(&w)
-                            .map(|(u, w)| w * (u[i] - mean[i]).powi(2))
-                            .sum::<f64>()
-                            / total
-                    })
-                    .collect();
+                let (mut mean, var) = weighted_moments(elite, &w);
                 let mut std: Vec<f64> = match family {
                     Family::Diagonal => var.iter().map(|v| v.sqrt().max(MIN_STD)).collect(),
                     _ => old_std.clone(),
                 };
                 if screen {
-                    let n_e = total * total / w.iter().map(|w| w * w).sum::<f64>();
+                    let n_e = kish(&w);
                     for i in 0..dim {
                         if old_mean[i] != 0.0 || old_std[i] != 1.0 {
                             continue; // moved at an earlier stage: it follows the fit
@@ -321,6 +301,50 @@ pub(crate) fn widened(std: &[f64]) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// One draw from N(mean, diag std²).
+fn diagonal_draw<R: Rng>(rng: &mut R, mean: &[f64], std: &[f64]) -> Vec<f64> {
+    normal::draw(rng, mean.len())
+        .into_iter()
+        .zip(mean.iter().zip(std))
+        .map(|(x, (m, s))| m + s * x)
+        .collect()
+}
+
+/// The weighted mean and (population) variance of each coordinate of
+/// `points` under the weights `w` (Σ w > 0): the moments a Gaussian
+/// cross-entropy fit takes, of all elites or of one mixture component's.
+pub(crate) fn weighted_moments<P: AsRef<[f64]>>(points: &[P], w: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let total: f64 = w.iter().sum();
+    let dim = points[0].as_ref().len();
+    let mean: Vec<f64> = (0..dim)
+        .map(|i| {
+            points
+                .iter()
+                .zip(w)
+                .map(|(u, w)| w * u.as_ref()[i])
+                .sum::<f64>()
+                / total
+        })
+        .collect();
+    let var = (0..dim)
+        .map(|i| {
+            points
+                .iter()
+                .zip(w)
+                .map(|(u, w)| w * (u.as_ref()[i] - mean[i]).powi(2))
+                .sum::<f64>()
+                / total
+        })
+        .collect();
+    (mean, var)
+}
+
+/// Kish's effective number of the weights `w`, (Σ w)²/Σ w².
+pub(crate) fn kish(w: &[f64]) -> f64 {
+    let total: f64 = w.iter().sum();
+    total * total / w.iter().map(|w| w * w).sum::<f64>()
 }
 
 /// ln N(u; mean, diag std²).

@@ -51,7 +51,10 @@
 
 use rand::Rng;
 
-use super::density::{diagonal_log_pdf, log_sum_exp, pick, stands_out, widened, Density, MIN_STD};
+use super::density::{
+    diagonal_log_pdf, kish, log_sum_exp, pick, stands_out, weighted_moments, widened, Density,
+    MIN_STD,
+};
 
 /// The smallest effective number of elites a component may rest on.
 pub(crate) const MIN_COMPONENT_ESS: f64 = 2.0;
@@ -168,19 +171,12 @@ fn kept_coordinates(
     if !screen {
         return (0..dim).collect();
     }
-    let total: f64 = w.iter().sum();
-    let n_e = total * total / w.iter().map(|w| w * w).sum::<f64>();
+    let n_e = kish(w);
+    let (mean, var) = weighted_moments(elite, w);
     (0..dim)
         .filter(|&i| {
             let moved = means.iter().any(|m| m[i] != 0.0) || stds.iter().any(|s| s[i] != 1.0);
-            let mean = elite.iter().zip(w).map(|(u, w)| w * u[i]).sum::<f64>() / total;
-            let var = elite
-                .iter()
-                .zip(w)
-                .map(|(u, w)| w * (u[i] - mean).powi(2))
-                .sum::<f64>()
-                / total;
-            moved || stands_out(mean, var, n_e, true)
+            moved || stands_out(mean[i], var[i], n_e, true)
         })
         .collect()
 }
@@ -294,21 +290,9 @@ fn m_step(
                     },
                 );
             }
-            let ess = mass * mass / rw.iter().map(|v| v * v).sum::<f64>();
-            let mean: Vec<f64> = (0..d)
-                .map(|a| rw.iter().zip(x).map(|(v, p)| v * p[a]).sum::<f64>() / mass)
-                .collect();
-            let std = (0..d)
-                .map(|a| {
-                    let var = rw
-                        .iter()
-                        .zip(x)
-                        .map(|(v, p)| v * (p[a] - mean[a]).powi(2))
-                        .sum::<f64>()
-                        / mass;
-                    var.sqrt().max(MIN_STD)
-                })
-                .collect();
+            let ess = kish(&rw);
+            let (mean, var) = weighted_moments(x, &rw);
+            let std = var.iter().map(|v| v.sqrt().max(MIN_STD)).collect();
             (
                 ess,
                 Component {

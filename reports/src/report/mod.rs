@@ -450,14 +450,8 @@ fn prepare_rare(
         } => {
             (req.progress)(&format!("comparing with {label}"));
             Some(compare_estimates(
-                EstimatedSide {
-                    side: Side { label, spec, parts, variant: None },
-                    rare,
-                },
-                EstimatedSide {
-                    side: Side { label: req.id, spec: req.spec, parts: req.parts, variant: None },
-                    rare: Some(summary),
-                },
+                EstimatedSide::whole(label, spec, parts, rare),
+                EstimatedSide::whole(req.id, req.spec, req.parts, Some(summary)),
                 req.gate,
             )?)
         }
@@ -498,24 +492,8 @@ fn prepare_iid(req: &ReportRequest<'_>) -> Result<Iid, ReportError> {
         } => {
             progress(&format!("comparing with {label}"));
             let c = compare_estimates(
-                EstimatedSide {
-                    side: Side {
-                        label,
-                        spec,
-                        parts,
-                        variant: None,
-                    },
-                    rare,
-                },
-                EstimatedSide {
-                    side: Side {
-                        label: req.id,
-                        spec: req.spec,
-                        parts: req.parts,
-                        variant: None,
-                    },
-                    rare: None,
-                },
+                EstimatedSide::whole(label, spec, parts, rare),
+                EstimatedSide::whole(req.id, req.spec, req.parts, None),
                 req.gate,
             )?;
             // A rare-event baseline's runs are drawn towards failure: their
