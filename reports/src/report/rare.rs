@@ -20,7 +20,7 @@ use serde_json::json;
 use super::data::{self, Runs};
 use super::format::esc;
 use super::plot::{padded, Frame, Mark, Series, XAxis, FAILURE, PALETTE};
-use super::sections::{figure, flight_plots};
+use super::sections::{figure, replay_html};
 use super::thin::{ecdf_points, pixel_thin};
 use super::{flown, Replay, ReportError, ReportRequest, WorstRun};
 use crate::campaign_stats::scan;
@@ -520,30 +520,12 @@ fn reflown(p: &RarePrepared, replays: &[Replay]) -> Result<String, ReportError> 
             p.tags.stratum[i].map_or("–".into(), |v| v.to_string()),
             p.margin(i).map_or("–".into(), |m| format!("{m:.4}")),
         );
-        match replays.iter().find(|r| r.run_index == w.run_index) {
-            None => s.push_str("<p>Not re-flown (no time series in this report).</p>"),
-            Some(Replay { flight: Err(e), .. }) => {
-                let _ = write!(s, "<p>Could not be re-flown: {}</p>", esc(e));
-            }
-            Some(Replay {
-                flight: Ok(ts),
-                wall_time_s,
-                identical_to_stored,
-                ..
-            }) => {
-                let _ = write!(
-                    s,
-                    "<p>Re-flown from its row in {wall_time_s:.2} s ({} samples){}.</p>",
-                    ts.len(),
-                    match identical_to_stored {
-                        Some(true) => "; its report equals the stored row bit for bit",
-                        Some(false) => "; its report DIFFERS from the stored row",
-                        None => "",
-                    }
-                );
-                s.push_str(&flight_plots(ts, &p.runs.failed_rotors[i])?);
-            }
-        }
+        s.push_str(&replay_html(
+            replays,
+            w.run_index,
+            "Re-flown from its row",
+            &p.runs.failed_rotors[i],
+        )?);
         s.push_str("</article>\n");
     }
     s.push_str("</section>\n");

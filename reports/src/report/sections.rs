@@ -904,6 +904,38 @@ fn tint(c: plotters::style::RGBColor) -> plotters::style::RGBColor {
     plotters::style::RGBColor(f(c.0), f(c.1), f(c.2))
 }
 
+/// The paragraph and plots of one worst run's re-flight, `lead` opening
+/// its sentence ("Re-flown", "Re-flown from its row"): what the plain and
+/// the rare-event reports show under each run they list.
+pub(crate) fn replay_html(
+    replays: &[Replay],
+    run_index: u64,
+    lead: &str,
+    failed: &[u32],
+) -> Result<String, ReportError> {
+    Ok(match replays.iter().find(|r| r.run_index == run_index) {
+        None => "<p>Not re-flown (no time series in this report).</p>".into(),
+        Some(Replay { flight: Err(e), .. }) => {
+            format!("<p>Could not be re-flown: {}</p>", esc(e))
+        }
+        Some(Replay {
+            flight: Ok(ts),
+            wall_time_s,
+            identical_to_stored,
+            ..
+        }) => format!(
+            "<p>{lead} in {wall_time_s:.2} s ({} samples){}.</p>{}",
+            ts.len(),
+            match identical_to_stored {
+                Some(true) => "; its report equals the stored row bit for bit",
+                Some(false) => "; its report DIFFERS from the stored row",
+                None => "",
+            },
+            flight_plots(ts, failed)?
+        ),
+    })
+}
+
 /// The plots of a re-flown run: x, y, z against their references, the
 /// attitude, α and α̂ of the failed rotors, and each barrier.
 pub(crate) fn flight_plots(ts: &Timeseries, failed: &[u32]) -> Result<String, ReportError> {
@@ -1065,30 +1097,12 @@ pub fn worst(p: &Prepared, replays: &[Replay]) -> Result<String, ReportError> {
                 .map(|(k, v)| format!("<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(v)))
                 .collect::<String>()
         );
-        match replays.iter().find(|x| x.run_index == *run_index) {
-            None => s.push_str("<p>Not re-flown (no time series in this report).</p>"),
-            Some(Replay { flight: Err(e), .. }) => {
-                let _ = write!(s, "<p>Could not be re-flown: {}</p>", esc(e));
-            }
-            Some(Replay {
-                flight: Ok(ts),
-                wall_time_s,
-                identical_to_stored,
-                ..
-            }) => {
-                let _ = write!(
-                    s,
-                    "<p>Re-flown in {wall_time_s:.2} s ({} samples){}.</p>",
-                    ts.len(),
-                    match identical_to_stored {
-                        Some(true) => "; its report equals the stored row bit for bit",
-                        Some(false) => "; its report DIFFERS from the stored row",
-                        None => "",
-                    }
-                );
-                s.push_str(&flight_plots(ts, &r.failed_rotors[i])?);
-            }
-        }
+        s.push_str(&replay_html(
+            replays,
+            *run_index,
+            "Re-flown",
+            &r.failed_rotors[i],
+        )?);
         s.push_str("</article>\n");
     }
     s.push_str("</section>\n");
