@@ -209,6 +209,28 @@ pub struct Variant {
     /// mean "paper" and "off". Sets both `[safety] filter` and `enabled`.
     #[serde(default, deserialize_with = "filter_selection_or_bool")]
     pub safety_filter: Option<crate::control::outer_safety::FilterSelection>,
+    /// `[safety] rate_priority` for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_priority: Option<f64>,
+    /// `[safety] altitude_rate_governor` for this variant (a fraction of
+    /// the rate limits), if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub altitude_rate_governor: Option<f64>,
+}
+
+impl Variant {
+    /// Sets what the variant changes of `[safety]`.
+    fn apply_safety(&self, safety: &mut crate::control::safety::SafetyConfig) {
+        if let Some(selection) = self.safety_filter {
+            safety.select_filter(selection);
+        }
+        if let Some(w) = self.rate_priority {
+            safety.rate_priority = w;
+        }
+        if let Some(f) = self.altitude_rate_governor {
+            safety.altitude_rate_governor = Some(f);
+        }
+    }
 }
 
 /// A variant's `safety_filter`: a selection's name, or a bool (true ≡
@@ -435,6 +457,12 @@ impl Campaign {
                     "must not be empty",
                 ));
             }
+            // The safety settings a variant sets, checked as `[safety]` checks them.
+            let mut safety = crate::control::safety::SafetyConfig::default();
+            v.apply_safety(&mut safety);
+            safety
+                .validate()
+                .map_err(|e| ConfigError::new(format!("variants[{k}].{}", e.field), e.message))?;
         }
         if let Some(t) = spec.success.barrier_tolerance {
             non_negative("success.barrier_tolerance", t)?;
@@ -732,9 +760,7 @@ impl Campaign {
                 if let Some(a) = v.allocation {
                     scenario.controller.allocation = a;
                 }
-                if let Some(selection) = v.safety_filter {
-                    scenario.safety.select_filter(selection);
-                }
+                v.apply_safety(&mut scenario.safety);
                 v.name.clone()
             }
         };
@@ -1163,6 +1189,34 @@ mod tests {
         "[[variants]]\nname = \"eso-pd\"\n[[variants]]\nname = \"pd\"\nouter_law = \"pd\"\n";
 
     #[test]
+    fn a_variant_sets_the_rate_priority_and_the_governor_and_bad_values_name_it() {
+        let c = spec(&format!(
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\n"
+        ))
+        .unwrap();
+        let (plain, governed) = (c.run(0).scenario.safety, c.run(1).scenario.safety);
+        assert_eq!(
+            (plain.rate_priority, plain.altitude_rate_governor),
+            (1.0, None)
+        );
+        assert_eq!(
+            (governed.rate_priority, governed.altitude_rate_governor),
+            (100.0, Some(0.9))
+        );
+        assert_eq!(governed.selected_filter(), plain.selected_filter());
+        for (line, field) in [
+            (
+                "altitude_rate_governor = 1.5",
+                "variants[0].altitude_rate_governor",
+            ),
+            ("rate_priority = 0.0", "variants[0].rate_priority"),
+        ] {
+            let e = spec(&format!("{BASE}[[variants]]\nname = \"v\"\n{line}\n")).unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
+
+    #[test]
     fn cycled_variants_take_turns_by_run_index() {
         let c = spec(&format!("{BASE}design = \"cycled\"\n{TWO_VARIANTS}")).unwrap();
         assert_eq!(c.run(4).variant, "eso-pd");
@@ -1303,6 +1357,8 @@ mod tests {
                 ", horizontal: HorizontalGust { amplitude_m_s: 0.0, from_deg: 0.0, onset_s: 0.0, duration_s: 0.0 }",
                 ", filter: None",
                 ", infeasible: Nominal",
+                ", rate_priority: 1.0",
+                ", altitude_rate_governor: None",
                 ", inputs: None",
             ] {
                 text = text.replace(added, "");

@@ -16,6 +16,13 @@
 //! of a_z is added to eq. 36's F_T after the inner loop (so eq. 33's MTE sees
 //! it as a change of the applied control, like the paper filter's). The
 //! paper's filter, when selected, stays after the allocation.
+//!
+//! With `[safety] altitude_rate_governor` (ours, off by default) the
+//! altitude eq. 36 tracks is the reference moved toward the vehicle just
+//! enough that eq. 30's surface asks for no more than that fraction of the
+//! climb and descent limits ([`governed_altitude_reference`]): a vehicle an
+//! updraft has carried away is brought back at the rates the barriers
+//! allow, instead of being asked for more and held by a filter.
 
 use nalgebra::{DMatrix, Matrix4, Vector2, Vector3, Vector4};
 use rand::Rng;
@@ -24,6 +31,7 @@ use crate::config_error::ConfigError;
 use crate::control::allocation::{AllocationMode, Allocator};
 use crate::control::cancdo::{InnerLoop, InnerMeasurement, InnerReference, NominalModel};
 use crate::control::fdd::{AttitudeRows, Fdd, FddInputs};
+use crate::control::governor::governed_altitude_reference;
 use crate::control::navigation::VerticalFilter;
 use crate::control::outer::{CommandFilter, OuterLoop};
 use crate::control::outer_safety::{
@@ -312,6 +320,20 @@ impl Controller for PaperController<'_> {
             z_m,
             z_rate_m_s,
         };
+        // The altitude eq. 36 tracks: the reference, or with `[safety]
+        // altitude_rate_governor` the nearest altitude from which eq. 30's
+        // surface asks for no more than the rate limits allow (governor.rs).
+        let reference_z = [r.position.z, r.velocity.z, r.acceleration.z];
+        let [z_ref, z_ref_dot, z_ref_ddot] = match d.safety.altitude_rate_governor {
+            None => reference_z,
+            Some(fraction) => governed_altitude_reference(
+                z_m,
+                reference_z,
+                c.inner.lambda,
+                fraction * d.safety.max_climb_rate_m_s,
+                fraction * d.safety.max_descent_rate_m_s,
+            ),
+        };
         // The acceleration-level safety filter (outer_safety.rs), when selected:
         // a = (u_x, u_y, a_z) before eq. 69 and eq. 36's F_T are formed.
         let mut cmd = self.outer.attitude_command;
@@ -326,10 +348,10 @@ impl Controller for PaperController<'_> {
                 // a_z,nom is that less Û_z (the inner loop's latest estimate;
                 // the barrier rows see only a_z + Û_z, the bounds see a_z).
                 let gains = &c.inner;
-                let e_z = z_m - r.position.z;
-                let e_z_dot = z_rate_m_s - r.velocity.z;
+                let e_z = z_m - z_ref;
+                let e_z_dot = z_rate_m_s - z_ref_dot;
                 let u_hat_z = self.inner.uncertainty_estimate()[3];
-                let a_z_nom = r.acceleration.z
+                let a_z_nom = z_ref_ddot
                     - gains.lambda * e_z_dot
                     - gains.k[3] * (e_z_dot + gains.lambda * e_z)
                     - u_hat_z;
@@ -376,18 +398,13 @@ impl Controller for PaperController<'_> {
         };
         let (phi_filter, theta_filter) = (&mut self.phi_filter, &mut self.theta_filter);
         let x_ref = InnerReference {
-            x: Vector4::new(phi_filter.x, theta_filter.x, r.yaw, r.position.z),
-            x_dot: Vector4::new(
-                phi_filter.x_dot,
-                theta_filter.x_dot,
-                r.yaw_rate,
-                r.velocity.z,
-            ),
+            x: Vector4::new(phi_filter.x, theta_filter.x, r.yaw, z_ref),
+            x_dot: Vector4::new(phi_filter.x_dot, theta_filter.x_dot, r.yaw_rate, z_ref_dot),
             x_ddot: Vector4::new(
                 phi_filter.x_ddot(cmd.x),
                 theta_filter.x_ddot(cmd.y),
                 r.yaw_acceleration,
-                r.acceleration.z,
+                z_ref_ddot,
             ),
         };
         // The filtered attitude reference advances to the next period with the command held.

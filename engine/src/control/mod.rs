@@ -8,6 +8,7 @@ pub mod closed_loop;
 pub mod controller;
 pub mod fdd;
 mod flight_loop;
+pub mod governor;
 pub mod navigation;
 pub mod outer;
 pub mod outer_safety;

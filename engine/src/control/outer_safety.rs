@@ -50,7 +50,7 @@
 //! x = [Δa (3), σ (one per barrier)], Δa = a − a_nom:
 //!
 //! ```text
-//!   minimise ½‖Δa‖² + ρ Σᵢ σᵢ
+//!   minimise ½‖Δa‖² + ρ Σᵢ cᵢ σᵢ
 //!   s.t.  n̂ᵢᵀ(a_nom + Δa) ≤ r̂ᵢ + σᵢ, σᵢ ≥ 0       (barrier rows, unit normals)
 //!         ‖a_xy‖ ≤ a_h,max                        (tilt: eq. 69 unsaturated)
 //!         ‖(a_x, a_y, g − a_z)‖ ≤ T_cap/m         (thrust capacity, a cone)
@@ -79,7 +79,11 @@
 //!   the rows are jointly satisfiable within the bounds σ = 0 and the answer
 //!   is the hard QP's; when not, the rows that can be met are met and the
 //!   total (unit-normalised, so every row's slack is in m/s²) shortfall is
-//!   minimised. All rows weigh the same: weighting the position barriers
+//!   minimised. All rows weigh the same (cᵢ = 1) unless
+//!   `[safety] rate_priority` gives the rate rows (h3, h4) cᵢ > 1: then a
+//!   rate row and a position row that exclude each other leave the
+//!   position row's shortfall (after an updraft, the ceiling's HOCBF asks
+//!   to sink faster than the descent limit allows). Weighting the position barriers
 //!   (h1, h2) 10× the rates was tried on the §4.5 experiment and only
 //!   traded a descent-rate violation for nothing (seed 1: h1 < 0 for 7.53 s
 //!   instead of 7.51 s, h4 down to −0.49 m/s instead of ≥ 0). Each row's
@@ -219,6 +223,16 @@ pub const THRUST_HEADROOM: f64 = 0.9;
 /// the largest multiplier of the hard QP, which for unit rows is of the size
 /// of ‖Δa‖ (tens of m/s² at most within the thrust cone).
 pub const SLACK_PENALTY: f64 = 1.0e3;
+
+/// The slack weight of barrier row `i`: [`SLACK_PENALTY`], times
+/// [`SafetyConfig::rate_priority`] for the rate rows (h3, h4).
+fn slack_weight(cfg: &SafetyConfig, i: usize) -> f64 {
+    if i == CLIMB_RATE || i == DESCENT_RATE {
+        SLACK_PENALTY * cfg.rate_priority
+    } else {
+        SLACK_PENALTY
+    }
+}
 
 /// A row's shortfall above this (in the row's units) counts as unmet: well
 /// above the solver's accuracy (≈ 1e-9 in a unit row).
@@ -660,8 +674,8 @@ impl OuterSafetyFilter {
         p_colptr.resize(nv + 1, 3);
         let p = CscMatrix::new(nv, nv, p_colptr, vec![0, 1, 2], vec![1.0; 3]);
         let mut q = vec![0.0; nv];
-        for qi in q.iter_mut().skip(3) {
-            *qi = SLACK_PENALTY;
+        for (i, qi) in q.iter_mut().skip(3).enumerate() {
+            *qi = slack_weight(cfg, i);
         }
         let mut b = vec![1.0; m];
         for bi in b.iter_mut().skip(nb).take(nb) {
@@ -1287,6 +1301,72 @@ mod tests {
         // The same row alone, exactly: min a_z over the bounds is g − 12.
         let m = min_over_bounds(&con.normal[DESCENT_RATE], &bounds, G);
         assert!((m - (G - 12.0)).abs() < 1e-9);
+    }
+
+    /// Above the ceiling and already sinking near the descent limit: the
+    /// ceiling's HOCBF asks for a_z ≥ c, the descent limit allows a_z ≤ d,
+    /// c > d, each row meetable alone within loose bounds. With
+    /// `rate_priority` (module doc) the lexicographic optimum, derived by
+    /// hand: a_z = d
+    /// exactly (h4 met), the ceiling short by exactly c − d, a_xy = a_nom's
+    /// (the corridor, met by a_nom, costs nothing to keep). With equal
+    /// weights every a_z in [d, c] costs the same slack and the filter flew
+    /// a_nom's a_z = 1 m/s², missing the descent limit by 1 − d.
+    #[test]
+    fn a_rate_row_wins_against_the_ceiling_and_the_ceiling_shortfall_is_least() {
+        let cfg = SafetyConfig {
+            rate_priority: 100.0,
+            ..vertical_cfg()
+        };
+        let mut f = OuterSafetyFilter::new(&cfg).unwrap();
+        let altitude = cfg.ceiling_altitude_m + 6.0;
+        let inp = OuterSafetyInputs {
+            position_ned: Vector3::new(0.0, 0.0, -altitude),
+            velocity_ned: Vector3::new(0.0, 12.0, cfg.max_descent_rate_m_s - 0.1),
+            ref_position_ned: Vector3::new(0.0, 0.0, -altitude),
+            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
+            ref_acceleration_ned: Vector3::zeros(),
+            gravity_m_s2: G,
+            uncertainty_ned: Vector3::zeros(),
+            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
+            bounds: loose(),
+        };
+        let con = outer_constraints(&cfg, &inp);
+        // Ceiling row −a_z ≤ r2 ⇔ a_z ≥ −r2; descent row a_z ≤ r4.
+        let (c, d) = (-con.rhs[CEILING], con.rhs[DESCENT_RATE]);
+        assert!(
+            c > d + 0.5,
+            "the rows must conflict: a_z ≥ {c} and a_z ≤ {d}"
+        );
+        for i in [CEILING, DESCENT_RATE] {
+            assert!(
+                min_over_bounds(&con.normal[i], &loose(), G) < con.rhs[i],
+                "row {i} meetable alone"
+            );
+        }
+        let step = f.filter(&inp);
+        assert_eq!(step.outcome, OuterFilterOutcome::Relaxed);
+        assert!(!step.unmeetable.any());
+        let a = step.accel_ned;
+        assert!((a.z - d).abs() < 1e-6, "a_z = {} against d = {d}", a.z);
+        assert!(!step.unmet.descent_rate && step.unmet.ceiling);
+        assert!(
+            (step.shortfall[CEILING] - (c - d)).abs() < 1e-6,
+            "ceiling shortfall {} against c − d = {}",
+            step.shortfall[CEILING],
+            c - d
+        );
+        assert!(
+            (a.xy() - inp.accel_nominal_ned.xy()).norm() < 1e-6,
+            "a_xy {a}"
+        );
+        // Equal weights: every a_z in [d, c] costs the same slack, so the
+        // quadratic keeps a_nom's a_z = 1 (in [d, c]) and misses h4.
+        let mut f = OuterSafetyFilter::new(&vertical_cfg()).unwrap();
+        let step = f.filter(&inp);
+        assert!(d < 1.0 && 1.0 < c, "[{d}, {c}]");
+        assert!((step.accel_ned.z - 1.0).abs() < 1e-6, "{}", step.accel_ned);
+        assert!(step.unmet.descent_rate && step.unmet.ceiling);
     }
 
     /// The corridor needs more lateral acceleration than eq. 69 can command

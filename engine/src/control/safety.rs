@@ -209,6 +209,33 @@ pub struct SafetyConfig {
     /// `"nominal"`, so earlier campaigns resume unchanged.
     #[serde(skip_serializing_if = "InfeasiblePolicy::is_nominal")]
     pub infeasible: InfeasiblePolicy,
+    /// How many times the outer filter weighs the slack of a rate row (h3,
+    /// h4) against a position row's (h1, h2, the floor) when rows each
+    /// meetable alone exclude each other
+    /// ([`crate::control::outer_safety`], "Relaxation"). Default 1: every
+    /// row the same. Ours, not the paper's; at most
+    /// [`MAX_RATE_PRIORITY`]. Left out of the serialised scenario at 1.
+    #[serde(skip_serializing_if = "is_one")]
+    pub rate_priority: f64,
+    /// The altitude loop's error limited so eq. 30's surface never asks for
+    /// a vertical rate beyond this fraction of `max_climb_rate_m_s` and
+    /// `max_descent_rate_m_s` ([`crate::control::controller`],
+    /// [`crate::control::governor`]): a reference governor, so that a
+    /// vehicle an updraft has carried far from its altitude is brought
+    /// back at the rates the barriers allow instead of being asked for
+    /// more and held by the filter. Ours, not the paper's (eq. 36 has no
+    /// limit); in (0, 1], unset (the default) = off. Left out of the
+    /// serialised scenario when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub altitude_rate_governor: Option<f64>,
+}
+
+/// The largest [`SafetyConfig::rate_priority`]: keeps the outer QP's
+/// linear cost within six decades (with [`crate::control::outer_safety::SLACK_PENALTY`]).
+pub const MAX_RATE_PRIORITY: f64 = 1.0e3;
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 impl Default for SafetyConfig {
@@ -234,6 +261,8 @@ impl Default for SafetyConfig {
             projection_min_speed_m_s: 0.1,
             preserve_torques: true,
             infeasible: InfeasiblePolicy::Nominal,
+            rate_priority: 1.0,
+            altitude_rate_governor: None,
         }
     }
 }
@@ -272,6 +301,23 @@ impl SafetyConfig {
         positive("corridor_margin_m2_s2", self.corridor_margin_m2_s2)?;
         positive("vertical_margin_m_s2", self.vertical_margin_m_s2)?;
         positive("projection_min_speed_m_s", self.projection_min_speed_m_s)?;
+        if !(self.rate_priority >= 1.0 && self.rate_priority <= MAX_RATE_PRIORITY) {
+            return Err(ConfigError::new(
+                "rate_priority",
+                format!(
+                    "must be between 1 and {MAX_RATE_PRIORITY}, got {}",
+                    self.rate_priority
+                ),
+            ));
+        }
+        if let Some(f) = self.altitude_rate_governor {
+            if !(f > 0.0 && f <= 1.0) {
+                return Err(ConfigError::new(
+                    "altitude_rate_governor",
+                    format!("must be in (0, 1] (a fraction of the rate limits), got {f}"),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -2166,6 +2212,17 @@ mod tests {
         bad(
             |c| c.projection_min_speed_m_s = 0.0,
             "projection_min_speed_m_s",
+        );
+        bad(|c| c.rate_priority = 0.5, "rate_priority");
+        bad(|c| c.rate_priority = f64::NAN, "rate_priority");
+        bad(|c| c.rate_priority = 1.0e4, "rate_priority");
+        bad(
+            |c| c.altitude_rate_governor = Some(0.0),
+            "altitude_rate_governor",
+        );
+        bad(
+            |c| c.altitude_rate_governor = Some(1.5),
+            "altitude_rate_governor",
         );
         match SafetyFilter::new(&paper_cfg(), 0) {
             Err(SafetyFilterError::Config(e)) => assert_eq!(e.field, "rotor_count"),

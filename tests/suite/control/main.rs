@@ -258,6 +258,32 @@ fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_break
     assert!(on.qp_solves > 100, "{}", on.qp_solves);
 }
 
+/// §4.5 on seed 3 (docs/validation.md, "Rates first, and a governor"): the
+/// 9 m/s updraft lifts the vehicle above the ceiling; the outer filter
+/// alone, holding the descent limit against an altitude loop that asks for
+/// ever more, loses the vehicle; with the altitude-rate governor the loop
+/// itself asks for no more than 90 % of the limit, and the flight completes
+/// with the descent limit held.
+#[test]
+fn the_altitude_rate_governor_brings_section_4_5_seed_3_home_within_the_descent_limit() {
+    let governed = fly("safety-governed.toml", 3);
+    assert_eq!(
+        governed.outcome,
+        FlightOutcome::Completed,
+        "{}",
+        governed.outcome_detail
+    );
+    assert!(
+        governed.h4_min >= -BARRIER_TOLERANCE,
+        "h4_min = {}",
+        governed.h4_min
+    );
+    let mut outer = scenario("safety-governed.toml");
+    outer.safety.altitude_rate_governor = None;
+    let lost = FlightSetup::new(&outer).unwrap().fly(3, None);
+    assert_ne!(lost.outcome, FlightOutcome::Completed);
+}
+
 /// A controller of the user's own, flown by the same loop as the paper's:
 /// every motor off. The loop and the scorer treat it like any other: the
 /// vehicle falls from its 30 m hover, no faster than free fall
