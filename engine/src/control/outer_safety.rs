@@ -83,8 +83,8 @@
 //!   `[safety] rate_priority` gives the rate rows (h3, h4) cᵢ > 1: then a
 //!   rate row and a position row that exclude each other leave the
 //!   position row's shortfall (after an updraft, the ceiling's HOCBF asks
-//!   to sink faster than the descent limit allows). Weighting the position barriers
-//!   (h1, h2) 10× the rates was tried on the §4.5 experiment and only
+//!   to sink faster than the descent limit allows). Weighting the position
+//!   barriers (h1, h2) 10× the rates was tried on the §4.5 experiment and only
 //!   traded a descent-rate violation for nothing (seed 1: h1 < 0 for 7.53 s
 //!   instead of 7.51 s, h4 down to −0.49 m/s instead of ≥ 0). Each row's
 //!   shortfall at the returned a, the rows that no a within the bounds
@@ -1307,11 +1307,10 @@ mod tests {
     /// ceiling's HOCBF asks for a_z ≥ c, the descent limit allows a_z ≤ d,
     /// c > d, each row meetable alone within loose bounds. With
     /// `rate_priority` (module doc) the lexicographic optimum, derived by
-    /// hand: a_z = d
-    /// exactly (h4 met), the ceiling short by exactly c − d, a_xy = a_nom's
-    /// (the corridor, met by a_nom, costs nothing to keep). With equal
-    /// weights every a_z in [d, c] costs the same slack and the filter flew
-    /// a_nom's a_z = 1 m/s², missing the descent limit by 1 − d.
+    /// hand: a_z = d exactly (h4 met), the ceiling short by exactly c − d,
+    /// a_xy = a_nom's (the corridor, met by a_nom, costs nothing to keep).
+    /// With equal weights every a_z in [d, c] costs the same slack and the
+    /// filter keeps a_nom's a_z = 1 m/s², missing the descent limit by 1 − d.
     #[test]
     fn a_rate_row_wins_against_the_ceiling_and_the_ceiling_shortfall_is_least() {
         let cfg = SafetyConfig {
