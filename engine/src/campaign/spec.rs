@@ -462,7 +462,7 @@ impl Campaign {
             v.apply_safety(&mut safety);
             safety
                 .validate()
-                .map_err(|e| ConfigError::new(format!("variants[{k}].{}", e.field), e.message))?;
+                .map_err(|e| e.within(&format!("variants[{k}]")))?;
         }
         if let Some(t) = spec.success.barrier_tolerance {
             non_negative("success.barrier_tolerance", t)?;
