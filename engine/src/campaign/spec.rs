@@ -216,6 +216,9 @@ pub struct Variant {
     /// the rate limits), if it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub altitude_rate_governor: Option<f64>,
+    /// `[safety] vertical_eso_bandwidth_rad_s` for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vertical_eso_bandwidth_rad_s: Option<f64>,
 }
 
 impl Variant {
@@ -229,6 +232,9 @@ impl Variant {
         }
         if let Some(f) = self.altitude_rate_governor {
             safety.altitude_rate_governor = Some(f);
+        }
+        if let Some(w) = self.vertical_eso_bandwidth_rad_s {
+            safety.vertical_eso_bandwidth_rad_s = Some(w);
         }
     }
 }
@@ -1189,19 +1195,27 @@ mod tests {
         "[[variants]]\nname = \"eso-pd\"\n[[variants]]\nname = \"pd\"\nouter_law = \"pd\"\n";
 
     #[test]
-    fn a_variant_sets_the_rate_priority_and_the_governor_and_bad_values_name_it() {
+    fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\n"
         ))
         .unwrap();
         let (plain, governed) = (c.run(0).scenario.safety, c.run(1).scenario.safety);
         assert_eq!(
-            (plain.rate_priority, plain.altitude_rate_governor),
-            (1.0, None)
+            (
+                plain.rate_priority,
+                plain.altitude_rate_governor,
+                plain.vertical_eso_bandwidth_rad_s
+            ),
+            (1.0, None, None)
         );
         assert_eq!(
-            (governed.rate_priority, governed.altitude_rate_governor),
-            (100.0, Some(0.9))
+            (
+                governed.rate_priority,
+                governed.altitude_rate_governor,
+                governed.vertical_eso_bandwidth_rad_s
+            ),
+            (100.0, Some(0.9), Some(5.0))
         );
         assert_eq!(governed.selected_filter(), plain.selected_filter());
         for (line, field) in [
@@ -1210,6 +1224,10 @@ mod tests {
                 "variants[0].altitude_rate_governor",
             ),
             ("rate_priority = 0.0", "variants[0].rate_priority"),
+            (
+                "vertical_eso_bandwidth_rad_s = -1.0",
+                "variants[0].vertical_eso_bandwidth_rad_s",
+            ),
         ] {
             let e = spec(&format!("{BASE}[[variants]]\nname = \"v\"\n{line}\n")).unwrap_err();
             assert_eq!(e.field, field, "{e}");
@@ -1359,6 +1377,7 @@ mod tests {
                 ", infeasible: Nominal",
                 ", rate_priority: 1.0",
                 ", altitude_rate_governor: None",
+                ", vertical_eso_bandwidth_rad_s: None",
                 ", inputs: None",
             ] {
                 text = text.replace(added, "");

@@ -12,10 +12,12 @@
 //! outer loop and the command filter: it filters a = (u_x, u_y, a_z), the
 //! outer loop's eq. 68 command and the acceleration the altitude row of
 //! eq. 36 will ask for; the filtered u_xy goes through eq. 69 to the attitude
-//! command (and is what the ESO, eq. 67b, is told was applied), the change
-//! of a_z is added to eq. 36's F_T after the inner loop (so eq. 33's MTE sees
-//! it as a change of the applied control, like the paper filter's). The
-//! paper's filter, when selected, stays after the allocation.
+//! command (and is what the ESO, eq. 67b, is told was applied). After the
+//! inner loop, the a_z eq. 36's F_T actually gives is held to the rows the
+//! filter met (moved into the interval they leave at the applied u_xy,
+//! [`hold_vertical_command`]), and the change is made to F_T (so eq. 33's
+//! MTE sees it as a change of the applied control, like the paper filter's).
+//! The paper's filter, when selected, stays after the allocation.
 //!
 //! With `[safety] altitude_rate_governor` (ours, off by default) the
 //! altitude eq. 36 tracks is the reference moved toward the vehicle just
@@ -23,8 +25,17 @@
 //! climb and descent limits ([`governed_altitude_reference`]): a vehicle an
 //! updraft has carried away is brought back at the rates the barriers
 //! allow, instead of being asked for more and held by a filter.
+//!
+//! With `[safety] vertical_eso_bandwidth_rad_s` (ours, off by default) the
+//! outer filter's vertical rows take their disturbance from an ESO of their
+//! own on z (eq. 67 on one axis, fed the z̈ eq. 25b gives for the thrust
+//! applied) instead of the inner loop's Û_z = Δ̂ + D̂: D̂ is bounded by D_M
+//! (eq. 35) and Δ̂ adapts slowly, so in a strong updraft Û_z falls metres
+//! per second squared short of the truth, and the filter's rows with it
+//! (docs/validation.md, "A vertical ESO for the filter"). a_z,nom keeps the
+//! inner loop's Û_z: it is what eq. 36 will command.
 
-use nalgebra::{DMatrix, Matrix4, Vector2, Vector3, Vector4};
+use nalgebra::{DMatrix, Matrix4, Vector1, Vector2, Vector3, Vector4};
 use rand::Rng;
 
 use crate::config_error::ConfigError;
@@ -33,9 +44,10 @@ use crate::control::cancdo::{InnerLoop, InnerMeasurement, InnerReference, Nomina
 use crate::control::fdd::{AttitudeRows, Fdd, FddInputs};
 use crate::control::governor::governed_altitude_reference;
 use crate::control::navigation::VerticalFilter;
-use crate::control::outer::{CommandFilter, OuterLoop};
+use crate::control::outer::{CommandFilter, Eso, OuterLoop};
 use crate::control::outer_safety::{
-    attitude_command_for, AccelerationBounds, OuterFilterStep, OuterSafetyFilter, OuterSafetyInputs,
+    attitude_command_for, hold_vertical_command, outer_constraints, AccelerationBounds,
+    OuterFilterStep, OuterSafetyFilter, OuterSafetyInputs,
 };
 use crate::control::safety::{FilterStep, SafetyConfig, SafetyFilter, SafetyInputs};
 use crate::control::scenario::ControllerConfig;
@@ -143,6 +155,20 @@ impl PaperControllerDesign {
             OuterSafetyFilter::new(safety)
                 .map_err(|e| ConfigError::new("safety", e.to_string()))?;
         }
+        if let Some(w) = safety.vertical_eso_bandwidth_rad_s {
+            // Eq. 67's Euler step at the control period (module doc).
+            let w_dt = w / config.inner_rate_hz;
+            if w_dt > 0.5 {
+                return Err(ConfigError::new(
+                    "safety.vertical_eso_bandwidth_rad_s",
+                    format!(
+                        "{w} rad/s at controller.inner_rate_hz = {} gives ω dt = {w_dt:.3}; \
+                         must be at most 0.5",
+                        config.inner_rate_hz
+                    ),
+                ));
+            }
+        }
         let p = &nominal_vehicle.params;
         let nominal = NominalModel {
             mass_kg: p.mass_kg,
@@ -202,6 +228,7 @@ impl PaperControllerDesign {
             } else {
                 None
             },
+            vertical_eso: None,
             applied_u_xy_sum: Vector2::zeros(),
             applied_periods: 0,
             applied_modified: false,
@@ -233,6 +260,9 @@ pub struct PaperController<'a> {
     filter: Option<SafetyFilter>,
     /// The acceleration-level filter, when selected.
     outer_filter: Option<OuterSafetyFilter>,
+    /// The outer filter's vertical ESO (`[safety]
+    /// vertical_eso_bandwidth_rad_s`), started at the first measurement.
+    vertical_eso: Option<Eso<1>>,
     /// Σ of the u_xy applied (after the outer filter) since the last outer
     /// update, their count, and whether any differed from the nominal: the
     /// ESO (eq. 67b) is stepped with their mean when one did.
@@ -307,6 +337,25 @@ impl Controller for PaperController<'_> {
             let model = d.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied + p.u_hat;
             model[3]
         });
+        // `[safety] vertical_eso_bandwidth_rad_s`: the outer filter's own
+        // estimate of the vertical disturbance, eq. 67 on z fed the z̈ the
+        // thrust applied over the interval just flown gives in eq. 25b
+        // (without Û_z, which is what it estimates).
+        if let (Some(w), true) = (
+            d.safety.vertical_eso_bandwidth_rad_s,
+            self.outer_filter.is_some(),
+        ) {
+            let z = Vector1::new(meas.position_ned_m.z);
+            let z_rate = Vector1::new(meas.velocity_ned_m_s.z);
+            match (&mut self.vertical_eso, &self.prev) {
+                (None, _) => self.vertical_eso = Some(Eso::new(z, z_rate, w)),
+                (Some(eso), Some(p)) => {
+                    let applied = d.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied;
+                    eso.step(z, z_rate, Vector1::new(applied[3]), inner_dt);
+                }
+                (Some(_), None) => {}
+            }
+        }
         let (z_m, z_rate_m_s) = self.vertical_nav.update(
             z_accel,
             inner_dt,
@@ -338,8 +387,7 @@ impl Controller for PaperController<'_> {
         // a = (u_x, u_y, a_z) before eq. 69 and eq. 36's F_T are formed.
         let mut cmd = self.outer.attitude_command;
         let mut u_xy_applied = self.outer.u_xy;
-        let mut delta_a_z = 0.0;
-        let outer_filter = match self.outer_filter.as_mut() {
+        let mut outer_filter = match self.outer_filter.as_mut() {
             None => None,
             Some(f) => {
                 let g_n = d.nominal.gravity_m_s2;
@@ -356,6 +404,9 @@ impl Controller for PaperController<'_> {
                     - gains.k[3] * (e_z_dot + gains.lambda * e_z)
                     - u_hat_z;
                 let d_h = self.outer.disturbance_estimate();
+                // The rows' vertical disturbance: the inner loop's Û_z, or
+                // the vertical ESO's when `[safety] vertical_eso_bandwidth_rad_s`.
+                let u_z_rows = self.vertical_eso.map_or(u_hat_z, |e| e.h3[0]);
                 let max_tilt = c.outer.max_tilt_deg.to_radians();
                 let bounds = AccelerationBounds::from_rotors(
                     self.fdd.alpha_hat(),
@@ -367,17 +418,18 @@ impl Controller for PaperController<'_> {
                     max_tilt,
                     meas.euler_rad.x.cos() * meas.euler_rad.y.cos(),
                 );
-                let step = f.filter(&OuterSafetyInputs {
+                let inputs = OuterSafetyInputs {
                     position_ned: meas.position_ned_m,
                     velocity_ned: meas.velocity_ned_m_s,
                     ref_position_ned: r.position,
                     ref_velocity_ned: r.velocity,
                     ref_acceleration_ned: r.acceleration,
                     gravity_m_s2: g_n,
-                    uncertainty_ned: Vector3::new(d_h.x, d_h.y, u_hat_z),
+                    uncertainty_ned: Vector3::new(d_h.x, d_h.y, u_z_rows),
                     accel_nominal_ned: Vector3::new(self.outer.u_xy.x, self.outer.u_xy.y, a_z_nom),
                     bounds,
-                });
+                };
+                let step = f.filter(&inputs);
                 if step.outcome.modified() {
                     u_xy_applied = step.accel_ned.xy();
                     cmd = attitude_command_for(
@@ -388,12 +440,11 @@ impl Controller for PaperController<'_> {
                         r.acceleration.z,
                         max_tilt,
                     );
-                    delta_a_z = step.delta_accel_ned.z;
                     self.applied_modified = true;
                 }
                 self.applied_u_xy_sum += u_xy_applied;
                 self.applied_periods += 1;
-                Some(step)
+                Some((step, inputs))
             }
         };
         let (phi_filter, theta_filter) = (&mut self.phi_filter, &mut self.theta_filter);
@@ -453,25 +504,35 @@ impl Controller for PaperController<'_> {
         // Rotors only push: a negative thrust demand is allocated as zero (the
         // shortfall shows up in v − v_c, which the MTE of eq. 33 accounts for).
         let mut v_alloc = v_c;
-        if delta_a_z != 0.0 {
-            // z̈ = g + B₄₄ F_T + Û_z (eq. 25b): the outer filter's Δa_z is
+        if let Some((step, inputs)) = outer_filter.as_mut() {
+            // The outer filter holds its rows for the a_z eq. 36 actually
+            // commands, z̈ = g + B₄₄ F_T,c (eq. 25b), not for a_z,nom's
+            // re-derivation with the last period's Û_z
+            // (outer_safety::hold_vertical_command); the change is
             // ΔF_T = Δa_z / B₄₄ at the attitude the inner loop used.
-            // It may raise the collective only up to κ Σ α̂ⱼ u_max,j: beyond
-            // that the allocation saturates and the attitude torques are
-            // lost with it (outer_safety.rs, AccelerationBounds::from_rotors).
             let b44 = self.inner.input_matrix()[(3, 0)];
             if b44 != 0.0 {
-                let raised = v_alloc[0] + delta_a_z / b44;
-                let cap = crate::control::outer_safety::THRUST_HEADROOM
-                    * crate::control::outer_safety::effective_thrust(
-                        self.fdd.alpha_hat(),
-                        &self.u_max,
-                    );
-                v_alloc[0] = if raised > v_alloc[0] {
-                    raised.min(v_alloc[0].max(cap))
-                } else {
-                    raised
-                };
+                let g_n = d.nominal.gravity_m_s2;
+                let a_z_c = g_n + b44 * v_c[0];
+                let con = outer_constraints(&d.safety, inputs);
+                let a_z = hold_vertical_command(step, &con, &inputs.bounds, g_n, a_z_c);
+                if a_z != a_z_c {
+                    // It may raise the collective only up to κ Σ α̂ⱼ u_max,j:
+                    // beyond that the allocation saturates and the attitude
+                    // torques are lost with it (outer_safety.rs,
+                    // AccelerationBounds::from_rotors).
+                    let raised = v_alloc[0] + (a_z - a_z_c) / b44;
+                    let cap = crate::control::outer_safety::THRUST_HEADROOM
+                        * crate::control::outer_safety::effective_thrust(
+                            self.fdd.alpha_hat(),
+                            &self.u_max,
+                        );
+                    v_alloc[0] = if raised > v_alloc[0] {
+                        raised.min(v_alloc[0].max(cap))
+                    } else {
+                        raised
+                    };
+                }
             }
         }
         v_alloc[0] = v_alloc[0].max(0.0);
@@ -531,7 +592,7 @@ impl Controller for PaperController<'_> {
                 horizontal_command: u_xy_applied,
             }),
             safety_filter,
-            outer_filter,
+            outer_filter: outer_filter.map(|(step, _)| step),
         }
     }
 }

@@ -3,7 +3,7 @@
 //! the second-order attitude command filter (Table 1's ζ, ω_n,
 //! docs/design-choices.md §3.9).
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{SVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::config_error::{positive, ConfigError};
@@ -70,25 +70,28 @@ impl OuterLoopGains {
     }
 }
 
-/// Linear ESO on one horizontal axis pair (eq. 67, docs/design-choices.md §3.9).
+/// Linear ESO (eq. 67, docs/design-choices.md §3.9) on `D` axes at once:
+/// the horizontal pair of the outer loop (`Eso<2>`), or the vertical axis
+/// the outer safety filter can be given its disturbance from (`Eso<1>`,
+/// `[safety] vertical_eso_bandwidth_rad_s`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Eso {
+pub struct Eso<const D: usize> {
     /// ĥ1: position estimate \[m\].
-    pub h1: Vector2<f64>,
+    pub h1: SVector<f64, D>,
     /// ĥ2: velocity estimate \[m/s\].
-    pub h2: Vector2<f64>,
+    pub h2: SVector<f64, D>,
     /// ĥ3: disturbance estimate \[m/s²\].
-    pub h3: Vector2<f64>,
+    pub h3: SVector<f64, D>,
     omega: f64,
 }
 
-impl Eso {
+impl<const D: usize> Eso<D> {
     /// Starts at the measured position and velocity, no disturbance.
-    pub fn new(position: Vector2<f64>, velocity: Vector2<f64>, omega: f64) -> Self {
+    pub fn new(position: SVector<f64, D>, velocity: SVector<f64, D>, omega: f64) -> Self {
         Self {
             h1: position,
             h2: velocity,
-            h3: Vector2::zeros(),
+            h3: SVector::zeros(),
             omega,
         }
     }
@@ -97,20 +100,20 @@ impl Eso {
     /// applied and position/velocity measurements.
     pub fn step(
         &mut self,
-        position: Vector2<f64>,
-        velocity: Vector2<f64>,
-        u: Vector2<f64>,
+        position: SVector<f64, D>,
+        velocity: SVector<f64, D>,
+        u: SVector<f64, D>,
         dt: f64,
     ) {
         let w = self.omega;
         let (l2, l1, l0) = (w, 2.0 * w, w * w);
         let e_v = velocity - self.h2;
-        let dh1 = self.h2 + l2 * (position - self.h1); // (67a)
-        let dh2 = u + self.h3 + l1 * e_v; // (67b)
-        let dh3 = l0 * e_v; // (67c) driven by the measured velocity error
-        self.h1 += dt * dh1;
-        self.h2 += dt * dh2;
-        self.h3 += dt * dh3;
+        let dh1 = self.h2 + (position - self.h1) * l2; // (67a)
+        let dh2 = u + self.h3 + e_v * l1; // (67b)
+        let dh3 = e_v * l0; // (67c) driven by the measured velocity error
+        self.h1 += dh1 * dt;
+        self.h2 += dh2 * dt;
+        self.h3 += dh3 * dt;
     }
 }
 
@@ -213,7 +216,7 @@ pub struct OuterLoop {
     gains: OuterLoopGains,
     law: OuterLaw,
     /// The ESO (also run, and logged, under plain PD; only its use differs).
-    pub eso: Eso,
+    pub eso: Eso<2>,
     /// Last commanded acceleration u_xy \[m/s²\].
     pub u_xy: Vector2<f64>,
     /// Last unsaturated-then-saturated attitude command (φ_d,c, θ_d,c) \[rad\].
@@ -297,6 +300,7 @@ impl OuterLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector1;
 
     #[test]
     fn eso_tracks_a_constant_disturbance() {
@@ -312,6 +316,33 @@ mod tests {
         }
         // After 20 s (20 time constants of the double pole at −1): ĥ3 = d within 1 %.
         assert!((eso.h3 - d).norm() < 0.01 * d.norm(), "{}", eso.h3);
+    }
+
+    #[test]
+    fn eso_lags_a_ramp_disturbance_by_two_r_over_omega() {
+        // ĥ2, ĥ3 do not read the position: with e₂ = v − ĥ2, e₃ = d − ĥ3,
+        // ė₂ = e₃ − 2ω e₂ and ė₃ = ḋ − ω² e₂, so under ḋ = r the steady
+        // state is e₂ = r/ω², e₃ = 2r/ω (a double pole at −ω). One axis, as
+        // the outer filter's vertical ESO runs: ω = 5, r = 2 m/s³ → 0.8 m/s².
+        let (omega, r, dt) = (5.0, 2.0, 1e-4);
+        let (mut p, mut v, mut d) = (0.0, 0.0, 0.0);
+        let mut eso = Eso::new(Vector1::new(p), Vector1::new(v), omega);
+        for _ in 0..100_000 {
+            eso.step(Vector1::new(p), Vector1::new(v), Vector1::zeros(), dt);
+            p += dt * v + 0.5 * dt * dt * d;
+            v += dt * d + 0.5 * dt * dt * r;
+            d += dt * r;
+        }
+        let lag = d - eso.h3[0];
+        assert!(
+            (lag - 2.0 * r / omega).abs() < 0.005 * 2.0 * r / omega,
+            "{lag}"
+        );
+        let e_v = v - eso.h2[0];
+        assert!(
+            (e_v - r / (omega * omega)).abs() < 0.01 * r / (omega * omega),
+            "{e_v}"
+        );
     }
 
     #[test]

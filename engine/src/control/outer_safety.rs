@@ -513,6 +513,10 @@ pub enum OuterFilterOutcome {
     NoAuthority,
     /// The solver stopped without an answer: a_nom returned.
     SolverFailed,
+    /// a_nom met every condition, but the vertical acceleration eq. 36
+    /// actually commanded did not: it was moved into the interval the rows
+    /// leave ([`hold_vertical_command`]), no solve.
+    Held,
     /// An input was NaN or infinite: a_nom returned.
     NonFiniteInput,
 }
@@ -850,6 +854,107 @@ impl OuterSafetyFilter {
         }
         step
     }
+}
+
+/// The vertical acceleration to apply: eq. 36's own, `a_z_commanded`, moved
+/// into the interval the rows `step` meets leave for a_z at its horizontal
+/// answer, and within the bounds when it has to be moved; `step` is
+/// re-described at the acceleration so applied.
+///
+/// Why (controller.rs): a_nom's a_z re-derives eq. 36's altitude row with
+/// the inner loop's Û_z of the period before, while the thrust eq. 36
+/// commands carries this period's, and the robust term D̂_M tanh(e_c/ε)
+/// can move it by metres per second squared from one period to the next.
+/// Adding the filter's Δa_z to that thrust would hold the rows for an
+/// acceleration that is not the one applied. Rows `step` does not meet
+/// (released as unmeetable, or relaxed) are not held here; after a failed
+/// step nothing is.
+pub fn hold_vertical_command(
+    step: &mut OuterFilterStep,
+    con: &OuterConstraints,
+    bounds: &AccelerationBounds,
+    gravity_m_s2: f64,
+    a_z_commanded: f64,
+) -> f64 {
+    if step.outcome.failed() || !a_z_commanded.is_finite() {
+        return a_z_commanded;
+    }
+    let a_xy = step.accel_ned.xy();
+    let skip = step.unmet.as_array();
+    let released = step.unmeetable.as_array();
+    // nᵢ,z a_z ≤ rᵢ − nᵢ,xyᵀ a_xy for every row held: a_z ∈ [lo, hi].
+    let (mut lo, mut hi) = ((f64::NEG_INFINITY, None), (f64::INFINITY, None));
+    for i in 0..con.rows {
+        if skip[i] || released[i] {
+            continue;
+        }
+        let n = con.normal[i];
+        let r = con.rhs[i] - n.x * a_xy.x - n.y * a_xy.y;
+        if n.z > 1e-12 && r / n.z < hi.0 {
+            hi = (r / n.z, Some(i));
+        } else if n.z < -1e-12 && r / n.z > lo.0 {
+            lo = (r / n.z, Some(i));
+        }
+    }
+    let within = a_z_commanded >= lo.0 && a_z_commanded <= hi.0;
+    if within && step.outcome == OuterFilterOutcome::Inactive {
+        return a_z_commanded; // every row met: nothing to hold or report
+    }
+    // Moved: to the nearest end, kept within the thrust the bounds allow
+    // at a_xy (w = g − a_z ∈ [T_min/m, √(A² − ‖a_xy‖²)]).
+    let w_hi = (bounds.max_thrust_accel_m_s2.powi(2) - a_xy.norm_squared())
+        .max(0.0)
+        .sqrt();
+    let (b_lo, b_hi) = (
+        gravity_m_s2 - w_hi,
+        gravity_m_s2 - bounds.min_thrust_accel_m_s2.max(0.0),
+    );
+    let (lo_b, hi_b) = (lo.0.max(b_lo), hi.0.min(b_hi));
+    let (a_z, bound_row) = if within {
+        (a_z_commanded, None)
+    } else if lo_b > hi_b {
+        (step.accel_ned.z, None) // numerically empty: the filter's own answer
+    } else if a_z_commanded < lo_b {
+        (lo_b, lo.1.filter(|_| lo.0 >= b_lo))
+    } else {
+        (hi_b, hi.1.filter(|_| hi.0 <= b_hi))
+    };
+    let mut a = step.accel_ned;
+    a.z = a_z;
+    // What the loops commanded: eq. 68's u_xy and eq. 36's own a_z.
+    let a_nom = step.accel_ned - step.delta_accel_ned;
+    let commanded = Vector3::new(a_nom.x, a_nom.y, a_z_commanded);
+    if step.outcome == OuterFilterOutcome::Inactive {
+        step.outcome = OuterFilterOutcome::Held;
+        step.violated_by_nominal = flags(std::array::from_fn(|i| {
+            i < con.rows && con.slack(i, &commanded) < 0.0
+        }));
+    }
+    step.change_beyond_saturation_m_s2 = (a - bounds.saturate(&commanded, gravity_m_s2)).norm();
+    let mut active = step.active.as_array();
+    if let Some(i) = bound_row {
+        active[i] = true;
+    }
+    step.active = flags(active);
+    step.shortfall = std::array::from_fn(|i| {
+        let short = if i < con.rows { -con.slack(i, &a) } else { 0.0 };
+        if short > OUTER_UNMET_TOLERANCE {
+            short
+        } else {
+            0.0
+        }
+    });
+    step.unmet = flags(step.shortfall.map(|s| s > 0.0));
+    if step.outcome.modified() {
+        step.outcome = if step.unmet.any() {
+            OuterFilterOutcome::Relaxed
+        } else {
+            OuterFilterOutcome::Solved
+        };
+    }
+    step.delta_accel_ned.z = a_z - a_nom.z;
+    step.accel_ned = a;
+    a_z
 }
 
 fn inputs_finite(inp: &OuterSafetyInputs) -> bool {
@@ -1366,6 +1471,109 @@ mod tests {
         assert!(d < 1.0 && 1.0 < c, "[{d}, {c}]");
         assert!((step.accel_ned.z - 1.0).abs() < 1e-6, "{}", step.accel_ned);
         assert!(step.unmet.descent_rate && step.unmet.ceiling);
+    }
+
+    /// Eq. 36's own a_z is held to the rows the filter met, by hand: at
+    /// 100 m under the 110 m ceiling, sinking at 1 m/s, on the path, Û = 0,
+    /// ε = 0.3 + 0.05: descent a_z ≤ k4 (3.5 − 1) − ε = 7.15, climb a_z ≥
+    /// −(k3 (1 + 3.5) − ε) = −13.15, ceiling a_z ≥ −(k2z·1 + k1z·10 − ε) =
+    /// −22.65; the corridor row is zero (on the path).
+    #[test]
+    fn eq36s_own_vertical_command_is_held_to_the_rows_met() {
+        let cfg = vertical_cfg();
+        let inp = OuterSafetyInputs {
+            position_ned: Vector3::new(0.0, 0.0, -100.0),
+            velocity_ned: Vector3::new(0.0, 12.0, 1.0),
+            ref_position_ned: Vector3::new(0.0, 0.0, -100.0),
+            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
+            ref_acceleration_ned: Vector3::zeros(),
+            gravity_m_s2: G,
+            uncertainty_ned: Vector3::zeros(),
+            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
+            bounds: loose(),
+        };
+        let con = outer_constraints(&cfg, &inp);
+        let mut f = OuterSafetyFilter::new(&cfg).unwrap();
+        let fresh = f.filter(&inp);
+        assert_eq!(fresh.outcome, OuterFilterOutcome::Inactive);
+        let held = |a_z: f64, bounds: &AccelerationBounds| {
+            let mut step = fresh;
+            let out = hold_vertical_command(&mut step, &con, bounds, G, a_z);
+            (out, step)
+        };
+        // Within [−13.15, 7.15]: untouched, and so is the step.
+        let (a, step) = held(5.0, &loose());
+        assert_eq!((a, step), (5.0, fresh));
+        // Above the descent row: to 7.15, reported as the filter acting.
+        let (a, step) = held(9.0, &loose());
+        assert!((a - 7.15).abs() < 1e-12, "{a}");
+        assert_eq!(step.outcome, OuterFilterOutcome::Held);
+        assert!(step.violated_by_nominal.descent_rate && step.active.descent_rate);
+        assert!(!step.unmet.any());
+        assert!((step.accel_ned - Vector3::new(0.3, -0.2, 7.15)).norm() < 1e-12);
+        assert!((step.delta_accel_ned.z - 6.15).abs() < 1e-12);
+        // Below the climb row: to −13.15.
+        let (a, step) = held(-20.0, &loose());
+        assert!((a + 13.15).abs() < 1e-12, "{a}");
+        assert!(step.violated_by_nominal.climb_rate && step.active.climb_rate);
+        assert!(!step.violated_by_nominal.ceiling);
+        // With T_cap/m = 20: w = g − a_z ≤ √(20² − 0.13) keeps a_z ≥ −10.1868,
+        // inside the rows: the bound, not a row, sets it.
+        let tight = AccelerationBounds {
+            max_thrust_accel_m_s2: 20.0,
+            ..loose()
+        };
+        let (a, step) = held(-20.0, &tight);
+        assert!((a - (G - (400.0f64 - 0.13).sqrt())).abs() < 1e-12, "{a}");
+        assert!(!step.active.any() && !step.unmet.any());
+        // A failed step holds nothing.
+        let mut failed = fresh;
+        failed.outcome = OuterFilterOutcome::NoAuthority;
+        assert_eq!(
+            hold_vertical_command(&mut failed, &con, &loose(), G, 9.0),
+            9.0
+        );
+    }
+
+    /// A row the filter relaxed is not held: with rates first the ceiling
+    /// is relaxed against the descent limit (the test above this one's
+    /// conflict), so eq. 36's a_z is held below the descent row only.
+    #[test]
+    fn a_relaxed_row_is_not_held_and_its_shortfall_is_the_applied_ones() {
+        let cfg = SafetyConfig {
+            rate_priority: 100.0,
+            ..vertical_cfg()
+        };
+        let altitude = cfg.ceiling_altitude_m + 6.0;
+        let inp = OuterSafetyInputs {
+            position_ned: Vector3::new(0.0, 0.0, -altitude),
+            velocity_ned: Vector3::new(0.0, 12.0, cfg.max_descent_rate_m_s - 0.1),
+            ref_position_ned: Vector3::new(0.0, 0.0, -altitude),
+            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
+            ref_acceleration_ned: Vector3::zeros(),
+            gravity_m_s2: G,
+            uncertainty_ned: Vector3::zeros(),
+            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
+            bounds: loose(),
+        };
+        let con = outer_constraints(&cfg, &inp);
+        let (c, d) = (-con.rhs[CEILING], con.rhs[DESCENT_RATE]);
+        let mut f = OuterSafetyFilter::new(&cfg).unwrap();
+        let solved = f.filter(&inp);
+        assert_eq!(solved.outcome, OuterFilterOutcome::Relaxed);
+        for (commanded, want) in [(d + 1.0, d), (d - 5.0, d - 5.0)] {
+            let mut step = solved;
+            let a = hold_vertical_command(&mut step, &con, &loose(), G, commanded);
+            assert!((a - want).abs() < 1e-12, "{a} against {want}");
+            assert_eq!(step.outcome, OuterFilterOutcome::Relaxed);
+            assert!(step.unmet.ceiling && !step.unmet.descent_rate);
+            assert!(
+                (step.shortfall[CEILING] - (c - want)).abs() < 1e-9,
+                "{:?} against c − a_z = {}",
+                step.shortfall,
+                c - want
+            );
+        }
     }
 
     /// The corridor needs more lateral acceleration than eq. 69 can command

@@ -228,7 +228,23 @@ pub struct SafetyConfig {
     /// serialised scenario when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub altitude_rate_governor: Option<f64>,
+    /// The outer filter's vertical disturbance from its own ESO on the
+    /// vertical axis (eq. 67 on z, fed the vertical acceleration the
+    /// applied thrust gives in eq. 25b) with this bandwidth \[rad/s\],
+    /// instead of the inner loop's Û_z = Δ̂ + D̂ (eq. 26b's network and
+    /// eq. 35's bounded robust term, which a strong updraft saturates).
+    /// Read by the outer filter only ([`crate::control::controller`]).
+    /// Ours, not the paper's; in (0, [`MAX_VERTICAL_ESO_BANDWIDTH`]],
+    /// unset (the default) = the inner loop's Û_z. Left out of the
+    /// serialised scenario when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vertical_eso_bandwidth_rad_s: Option<f64>,
 }
+
+/// The largest [`SafetyConfig::vertical_eso_bandwidth_rad_s`]: eq. 67's
+/// Euler step stays well inside its stability region (ω dt ≤ 0.5) at the
+/// default 100 Hz; the controller checks ω dt at the scenario's own rate.
+pub const MAX_VERTICAL_ESO_BANDWIDTH: f64 = 50.0;
 
 /// The largest [`SafetyConfig::rate_priority`]: keeps the outer QP's
 /// linear cost within six decades (with [`crate::control::outer_safety::SLACK_PENALTY`]).
@@ -263,6 +279,7 @@ impl Default for SafetyConfig {
             infeasible: InfeasiblePolicy::Nominal,
             rate_priority: 1.0,
             altitude_rate_governor: None,
+            vertical_eso_bandwidth_rad_s: None,
         }
     }
 }
@@ -315,6 +332,14 @@ impl SafetyConfig {
                 return Err(ConfigError::new(
                     "altitude_rate_governor",
                     format!("must be in (0, 1] (a fraction of the rate limits), got {f}"),
+                ));
+            }
+        }
+        if let Some(w) = self.vertical_eso_bandwidth_rad_s {
+            if !(w > 0.0 && w <= MAX_VERTICAL_ESO_BANDWIDTH) {
+                return Err(ConfigError::new(
+                    "vertical_eso_bandwidth_rad_s",
+                    format!("must be in (0, {MAX_VERTICAL_ESO_BANDWIDTH}] rad/s, got {w}"),
                 ));
             }
         }
@@ -2223,6 +2248,18 @@ mod tests {
         bad(
             |c| c.altitude_rate_governor = Some(1.5),
             "altitude_rate_governor",
+        );
+        bad(
+            |c| c.vertical_eso_bandwidth_rad_s = Some(0.0),
+            "vertical_eso_bandwidth_rad_s",
+        );
+        bad(
+            |c| c.vertical_eso_bandwidth_rad_s = Some(f64::NAN),
+            "vertical_eso_bandwidth_rad_s",
+        );
+        bad(
+            |c| c.vertical_eso_bandwidth_rad_s = Some(60.0),
+            "vertical_eso_bandwidth_rad_s",
         );
         match SafetyFilter::new(&paper_cfg(), 0) {
             Err(SafetyFilterError::Config(e)) => assert_eq!(e.field, "rotor_count"),

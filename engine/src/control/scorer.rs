@@ -264,7 +264,7 @@ impl<'a> Scorer<'a> {
             .max_delta_u
             .max(self.model.mass_kg * step.change_beyond_saturation_m_s2);
         match step.outcome {
-            OuterFilterOutcome::Inactive => {}
+            OuterFilterOutcome::Inactive | OuterFilterOutcome::Held => {}
             OuterFilterOutcome::Solved | OuterFilterOutcome::Relaxed => self.qp_solves += 1,
             OuterFilterOutcome::NoAuthority
             | OuterFilterOutcome::SolverFailed
