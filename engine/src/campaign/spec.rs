@@ -219,6 +219,9 @@ pub struct Variant {
     /// `[safety] vertical_eso_bandwidth_rad_s` for this variant, if it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vertical_eso_bandwidth_rad_s: Option<f64>,
+    /// `[safety] vertical_command` for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vertical_command: Option<crate::control::safety::VerticalCommand>,
 }
 
 impl Variant {
@@ -235,6 +238,9 @@ impl Variant {
         }
         if let Some(w) = self.vertical_eso_bandwidth_rad_s {
             safety.vertical_eso_bandwidth_rad_s = Some(w);
+        }
+        if let Some(v) = self.vertical_command {
+            safety.vertical_command = v;
         }
     }
 }
@@ -1197,7 +1203,7 @@ mod tests {
     #[test]
     fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\n"
         ))
         .unwrap();
         let (plain, governed) = (c.run(0).scenario.safety, c.run(1).scenario.safety);
@@ -1216,6 +1222,13 @@ mod tests {
                 governed.vertical_eso_bandwidth_rad_s
             ),
             (100.0, Some(0.9), Some(5.0))
+        );
+        assert_eq!(
+            (plain.vertical_command, governed.vertical_command),
+            (
+                crate::control::safety::VerticalCommand::Increment,
+                crate::control::safety::VerticalCommand::Held
+            )
         );
         assert_eq!(governed.selected_filter(), plain.selected_filter());
         for (line, field) in [
@@ -1378,6 +1391,7 @@ mod tests {
                 ", rate_priority: 1.0",
                 ", altitude_rate_governor: None",
                 ", vertical_eso_bandwidth_rad_s: None",
+                ", vertical_command: Increment",
                 ", inputs: None",
             ] {
                 text = text.replace(added, "");

@@ -12,12 +12,13 @@
 //! outer loop and the command filter: it filters a = (u_x, u_y, a_z), the
 //! outer loop's eq. 68 command and the acceleration the altitude row of
 //! eq. 36 will ask for; the filtered u_xy goes through eq. 69 to the attitude
-//! command (and is what the ESO, eq. 67b, is told was applied). After the
-//! inner loop, the a_z eq. 36's F_T actually gives is held to the rows the
-//! filter met (moved into the interval they leave at the applied u_xy,
-//! [`hold_vertical_command`]), and the change is made to F_T (so eq. 33's
-//! MTE sees it as a change of the applied control, like the paper filter's).
-//! The paper's filter, when selected, stays after the allocation.
+//! command (and is what the ESO, eq. 67b, is told was applied), the change
+//! of a_z is added to eq. 36's F_T after the inner loop (so eq. 33's MTE sees
+//! it as a change of the applied control, like the paper filter's). With
+//! `[safety] vertical_command = "held"` (ours) the a_z eq. 36's F_T actually
+//! gives is instead held to the rows the filter met (moved into the interval
+//! they leave at the applied u_xy, [`hold_vertical_command`]). The paper's
+//! filter, when selected, stays after the allocation.
 //!
 //! With `[safety] altitude_rate_governor` (ours, off by default) the
 //! altitude eq. 36 tracks is the reference moved toward the vehicle just
@@ -49,7 +50,9 @@ use crate::control::outer_safety::{
     attitude_command_for, hold_vertical_command, outer_constraints, AccelerationBounds,
     OuterFilterStep, OuterSafetyFilter, OuterSafetyInputs,
 };
-use crate::control::safety::{FilterStep, SafetyConfig, SafetyFilter, SafetyInputs};
+use crate::control::safety::{
+    FilterStep, SafetyConfig, SafetyFilter, SafetyInputs, VerticalCommand,
+};
 use crate::control::scenario::ControllerConfig;
 use crate::control::trajectory::RefSample;
 use crate::motor;
@@ -387,6 +390,7 @@ impl Controller for PaperController<'_> {
         // a = (u_x, u_y, a_z) before eq. 69 and eq. 36's F_T are formed.
         let mut cmd = self.outer.attitude_command;
         let mut u_xy_applied = self.outer.u_xy;
+        let mut delta_a_z = 0.0;
         let mut outer_filter = match self.outer_filter.as_mut() {
             None => None,
             Some(f) => {
@@ -440,6 +444,7 @@ impl Controller for PaperController<'_> {
                         r.acceleration.z,
                         max_tilt,
                     );
+                    delta_a_z = step.delta_accel_ned.z;
                     self.applied_modified = true;
                 }
                 self.applied_u_xy_sum += u_xy_applied;
@@ -504,35 +509,38 @@ impl Controller for PaperController<'_> {
         // Rotors only push: a negative thrust demand is allocated as zero (the
         // shortfall shows up in v − v_c, which the MTE of eq. 33 accounts for).
         let mut v_alloc = v_c;
-        if let Some((step, inputs)) = outer_filter.as_mut() {
-            // The outer filter holds its rows for the a_z eq. 36 actually
-            // commands, z̈ = g + B₄₄ F_T,c (eq. 25b), not for a_z,nom's
-            // re-derivation with the last period's Û_z
-            // (outer_safety::hold_vertical_command); the change is
-            // ΔF_T = Δa_z / B₄₄ at the attitude the inner loop used.
-            let b44 = self.inner.input_matrix()[(3, 0)];
-            if b44 != 0.0 {
-                let g_n = d.nominal.gravity_m_s2;
-                let a_z_c = g_n + b44 * v_c[0];
-                let con = outer_constraints(&d.safety, inputs);
-                let a_z = hold_vertical_command(step, &con, &inputs.bounds, g_n, a_z_c);
-                if a_z != a_z_c {
-                    // It may raise the collective only up to κ Σ α̂ⱼ u_max,j:
-                    // beyond that the allocation saturates and the attitude
-                    // torques are lost with it (outer_safety.rs,
-                    // AccelerationBounds::from_rotors).
-                    let raised = v_alloc[0] + (a_z - a_z_c) / b44;
-                    let cap = crate::control::outer_safety::THRUST_HEADROOM
-                        * crate::control::outer_safety::effective_thrust(
-                            self.fdd.alpha_hat(),
-                            &self.u_max,
-                        );
-                    v_alloc[0] = if raised > v_alloc[0] {
-                        raised.min(v_alloc[0].max(cap))
-                    } else {
-                        raised
-                    };
+        let b44 = self.inner.input_matrix()[(3, 0)];
+        if let (Some((step, inputs)), true) = (outer_filter.as_mut(), b44 != 0.0) {
+            // The outer filter's a_z as a change of F_T, ΔF_T = Δa_z / B₄₄ at
+            // the attitude the inner loop used (z̈ = g + B₄₄ F_T + Û_z, eq. 25b).
+            let change = match d.safety.vertical_command {
+                // Its Δa_z against a_z,nom, when it acted.
+                VerticalCommand::Increment => delta_a_z,
+                // Eq. 36's own a_z held to the rows the filter met
+                // (outer_safety::hold_vertical_command).
+                VerticalCommand::Held => {
+                    let g_n = d.nominal.gravity_m_s2;
+                    let a_z_c = g_n + b44 * v_c[0];
+                    let con = outer_constraints(&d.safety, inputs);
+                    hold_vertical_command(step, &con, &inputs.bounds, g_n, a_z_c) - a_z_c
                 }
+            };
+            if change != 0.0 {
+                // It may raise the collective only up to κ Σ α̂ⱼ u_max,j:
+                // beyond that the allocation saturates and the attitude
+                // torques are lost with it (outer_safety.rs,
+                // AccelerationBounds::from_rotors).
+                let raised = v_alloc[0] + change / b44;
+                let cap = crate::control::outer_safety::THRUST_HEADROOM
+                    * crate::control::outer_safety::effective_thrust(
+                        self.fdd.alpha_hat(),
+                        &self.u_max,
+                    );
+                v_alloc[0] = if raised > v_alloc[0] {
+                    raised.min(v_alloc[0].max(cap))
+                } else {
+                    raised
+                };
             }
         }
         v_alloc[0] = v_alloc[0].max(0.0);

@@ -239,6 +239,34 @@ pub struct SafetyConfig {
     /// serialised scenario when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vertical_eso_bandwidth_rad_s: Option<f64>,
+    /// How the outer filter's vertical answer reaches the thrust
+    /// ([`VerticalCommand`]): `"increment"` (the default) or `"held"`.
+    /// Ours. Left out of the serialised scenario at the default.
+    #[serde(skip_serializing_if = "VerticalCommand::is_increment")]
+    pub vertical_command: VerticalCommand,
+}
+
+/// [`SafetyConfig::vertical_command`]: how the outer filter's a_z is
+/// applied ([`crate::control::controller`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VerticalCommand {
+    /// The filter's Δa_z (against a_z,nom, eq. 36's altitude row
+    /// re-derived with the previous period's Û_z) is added to the F_T eq. 36
+    /// commands. The default.
+    #[default]
+    Increment,
+    /// Eq. 36's own a_z (g + B₄₄ F_T, eq. 25b) is moved into the interval
+    /// the rows the filter met leave
+    /// ([`crate::control::outer_safety::hold_vertical_command`]).
+    Held,
+}
+
+impl VerticalCommand {
+    /// The default (serde's `skip_serializing_if`).
+    pub fn is_increment(&self) -> bool {
+        *self == Self::Increment
+    }
 }
 
 /// The largest [`SafetyConfig::vertical_eso_bandwidth_rad_s`]: eq. 67's
@@ -280,6 +308,7 @@ impl Default for SafetyConfig {
             rate_priority: 1.0,
             altitude_rate_governor: None,
             vertical_eso_bandwidth_rad_s: None,
+            vertical_command: VerticalCommand::Increment,
         }
     }
 }

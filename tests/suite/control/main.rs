@@ -258,6 +258,32 @@ fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_break
     assert!(on.qp_solves > 100, "{}", on.qp_solves);
 }
 
+/// §4.5 on seed 3 (docs/validation.md, "Rates first, and a governor"): the
+/// 9 m/s updraft lifts the vehicle above the ceiling; the outer filter
+/// alone, holding the descent limit against an altitude loop that asks for
+/// ever more, loses the vehicle; with the altitude-rate governor the loop
+/// itself asks for no more than 90 % of the limit, and the flight completes
+/// with the descent limit held.
+#[test]
+fn the_altitude_rate_governor_brings_section_4_5_seed_3_home_within_the_descent_limit() {
+    let governed = fly("safety-governed.toml", 3);
+    assert_eq!(
+        governed.outcome,
+        FlightOutcome::Completed,
+        "{}",
+        governed.outcome_detail
+    );
+    assert!(
+        governed.h4_min >= -BARRIER_TOLERANCE,
+        "h4_min = {}",
+        governed.h4_min
+    );
+    let mut outer = scenario("safety-governed.toml");
+    outer.safety.altitude_rate_governor = None;
+    let lost = FlightSetup::new(&outer).unwrap().fly(3, None);
+    assert_ne!(lost.outcome, FlightOutcome::Completed);
+}
+
 /// §4.5 with the outer filter (docs/validation.md, "Rates first, and a
 /// governor"): the altitude-rate governor at 0.9 has eq. 36 ask for at
 /// most 0.9 × 2.2 = 1.98 m/s of descent, so the final descent settles at
@@ -265,7 +291,7 @@ fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_break
 /// filter alone holds the 2.5 m/s the reference asks for at its own
 /// margin (εz/k4 = 0.35/3 ≈ 0.12 m/s). Seeds 0 and 2, which complete
 /// either way (seeds 1 and 3 are the marginal ones, lost or not by
-/// details: validation.md).
+/// details such as `vertical_command`: validation.md).
 #[test]
 fn the_altitude_rate_governor_holds_the_descent_below_the_limit_by_its_fraction() {
     for seed in [0, 2] {
