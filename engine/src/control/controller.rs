@@ -334,28 +334,31 @@ impl Controller for PaperController<'_> {
             meas.euler_rad.y,
             meas.euler_rad.z,
         );
-        // z̈ over the interval just flown as the inner loop models it (eq. 24's
-        // fourth row with Û_z, eq. 74c), for the vertical navigation filter.
-        let z_accel = self.prev.as_ref().map_or(0.0, |p| {
-            let model = d.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied + p.u_hat;
-            model[3]
-        });
+        // z̈ over the interval just flown as eq. 25b gives it for the thrust
+        // applied, F + B v (without Û_z), and as the inner loop models it
+        // with Û_z (eq. 24's fourth row, eq. 74c) for the vertical navigation
+        // filter.
+        let applied_z_accel = self
+            .prev
+            .as_ref()
+            .map(|p| (d.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied)[3]);
+        let z_accel = self
+            .prev
+            .as_ref()
+            .zip(applied_z_accel)
+            .map_or(0.0, |(p, a)| a + p.u_hat[3]);
         // `[safety] vertical_eso_bandwidth_rad_s`: the outer filter's own
-        // estimate of the vertical disturbance, eq. 67 on z fed the z̈ the
-        // thrust applied over the interval just flown gives in eq. 25b
-        // (without Û_z, which is what it estimates).
+        // estimate of the vertical disturbance, eq. 67 on z fed the applied
+        // z̈ (without Û_z, which is what it estimates).
         if let (Some(w), true) = (
             d.safety.vertical_eso_bandwidth_rad_s,
             self.outer_filter.is_some(),
         ) {
             let z = Vector1::new(meas.position_ned_m.z);
             let z_rate = Vector1::new(meas.velocity_ned_m_s.z);
-            match (&mut self.vertical_eso, &self.prev) {
+            match (&mut self.vertical_eso, applied_z_accel) {
                 (None, _) => self.vertical_eso = Some(Eso::new(z, z_rate, w)),
-                (Some(eso), Some(p)) => {
-                    let applied = d.nominal.f(&p.x_dot_meas) + p.b_meas * p.v_applied;
-                    eso.step(z, z_rate, Vector1::new(applied[3]), inner_dt);
-                }
+                (Some(eso), Some(a)) => eso.step(z, z_rate, Vector1::new(a), inner_dt),
                 (Some(_), None) => {}
             }
         }

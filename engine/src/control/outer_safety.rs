@@ -1168,6 +1168,22 @@ mod tests {
         assert!(min_h(&tr, 0) > 0.0);
     }
 
+    /// On the path at `altitude_m`, flying east at 12 m/s and sinking at
+    /// `v_down_m_s`, Û = 0, a_nom = (0.3, −0.2, 1.0), loose bounds.
+    fn on_path_inputs(altitude_m: f64, v_down_m_s: f64) -> OuterSafetyInputs {
+        OuterSafetyInputs {
+            position_ned: Vector3::new(0.0, 0.0, -altitude_m),
+            velocity_ned: Vector3::new(0.0, 12.0, v_down_m_s),
+            ref_position_ned: Vector3::new(0.0, 0.0, -altitude_m),
+            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
+            ref_acceleration_ned: Vector3::zeros(),
+            gravity_m_s2: G,
+            uncertainty_ned: Vector3::zeros(),
+            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
+            bounds: loose(),
+        }
+    }
+
     /// A wide corridor so only the vertical barriers are at stake.
     fn vertical_cfg() -> SafetyConfig {
         SafetyConfig {
@@ -1424,17 +1440,7 @@ mod tests {
         };
         let mut f = OuterSafetyFilter::new(&cfg).unwrap();
         let altitude = cfg.ceiling_altitude_m + 6.0;
-        let inp = OuterSafetyInputs {
-            position_ned: Vector3::new(0.0, 0.0, -altitude),
-            velocity_ned: Vector3::new(0.0, 12.0, cfg.max_descent_rate_m_s - 0.1),
-            ref_position_ned: Vector3::new(0.0, 0.0, -altitude),
-            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
-            ref_acceleration_ned: Vector3::zeros(),
-            gravity_m_s2: G,
-            uncertainty_ned: Vector3::zeros(),
-            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
-            bounds: loose(),
-        };
+        let inp = on_path_inputs(altitude, cfg.max_descent_rate_m_s - 0.1);
         let con = outer_constraints(&cfg, &inp);
         // Ceiling row −a_z ≤ r2 ⇔ a_z ≥ −r2; descent row a_z ≤ r4.
         let (c, d) = (-con.rhs[CEILING], con.rhs[DESCENT_RATE]);
@@ -1481,17 +1487,7 @@ mod tests {
     #[test]
     fn eq36s_own_vertical_command_is_held_to_the_rows_met() {
         let cfg = vertical_cfg();
-        let inp = OuterSafetyInputs {
-            position_ned: Vector3::new(0.0, 0.0, -100.0),
-            velocity_ned: Vector3::new(0.0, 12.0, 1.0),
-            ref_position_ned: Vector3::new(0.0, 0.0, -100.0),
-            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
-            ref_acceleration_ned: Vector3::zeros(),
-            gravity_m_s2: G,
-            uncertainty_ned: Vector3::zeros(),
-            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
-            bounds: loose(),
-        };
+        let inp = on_path_inputs(100.0, 1.0);
         let con = outer_constraints(&cfg, &inp);
         let mut f = OuterSafetyFilter::new(&cfg).unwrap();
         let fresh = f.filter(&inp);
@@ -1545,17 +1541,7 @@ mod tests {
             ..vertical_cfg()
         };
         let altitude = cfg.ceiling_altitude_m + 6.0;
-        let inp = OuterSafetyInputs {
-            position_ned: Vector3::new(0.0, 0.0, -altitude),
-            velocity_ned: Vector3::new(0.0, 12.0, cfg.max_descent_rate_m_s - 0.1),
-            ref_position_ned: Vector3::new(0.0, 0.0, -altitude),
-            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
-            ref_acceleration_ned: Vector3::zeros(),
-            gravity_m_s2: G,
-            uncertainty_ned: Vector3::zeros(),
-            accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
-            bounds: loose(),
-        };
+        let inp = on_path_inputs(altitude, cfg.max_descent_rate_m_s - 0.1);
         let con = outer_constraints(&cfg, &inp);
         let (c, d) = (-con.rhs[CEILING], con.rhs[DESCENT_RATE]);
         let mut f = OuterSafetyFilter::new(&cfg).unwrap();
