@@ -87,7 +87,20 @@ impl FlightLoop<'_> {
             let out = controller.step(&meas, &r);
             let scored = scorer.score(t, dt, &state, &r, &out);
             if let Some(ts) = timeseries.as_deref_mut() {
-                ts.push(t, &r, &out, &scored);
+                // What the rotors give for this period's throttle at its
+                // start: the thrust a command turned into (read only; the
+                // flight is the same with or without a time series).
+                let (_, rotors) = plant.rotor_loads(&state, env, out.throttle);
+                let wind = plant.air_velocity_ned(&state, env, state.t(plant));
+                ts.push(
+                    t,
+                    &r,
+                    &out,
+                    &scored,
+                    &wind,
+                    &state.rotor_speed_rad_s,
+                    &rotors,
+                );
             }
             for _ in 0..self.plant_steps_per_period {
                 outcome = plant.step(&mut state, env, out.throttle, &mut turbulence_rng);

@@ -1,13 +1,17 @@
 //! A flight's time series at the inner-loop rate, column-oriented for plotting
 //! and Parquet: states, references, commands, α and α̂ per rotor, the inner
 //! loop's Û and the true U (eq. 74), the ESO's Û_h and the true U_h, and the
-//! barrier values h1…h4. The Û/U columns of row k describe the control
-//! interval that ends at its t_s: the estimate made at its start, and the truth
-//! differenced over it.
+//! barrier values h1…h4, the wind at the vehicle (gusts, shear and
+//! turbulence), and per rotor the true speed, thrust and motor
+//! current the plant has at the row's time. The Û/U columns of row k describe
+//! the control interval that ends at its t_s: the estimate made at its start,
+//! and the truth differenced over it.
 
 use crate::control::controller::ControlOutput;
 use crate::control::scorer::Scored;
 use crate::control::trajectory::RefSample;
+use crate::loads::RotorLoad;
+use nalgebra::Vector3;
 
 /// Named f64 columns of equal length.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -65,11 +69,21 @@ impl Timeseries {
             "h2",
             "h3",
             "h4",
+            "wind_n_m_s",
+            "wind_e_m_s",
+            "wind_d_m_s",
         ]
         .iter()
         .map(|s| s.to_string())
         .collect();
-        for prefix in ["thrust_cmd_n", "alpha", "alpha_hat"] {
+        for prefix in [
+            "thrust_cmd_n",
+            "alpha",
+            "alpha_hat",
+            "rotor_speed_rad_s",
+            "thrust_n",
+            "current_a",
+        ] {
             for j in 1..=rotors {
                 names.push(format!("{prefix}_{j:02}"));
             }
@@ -104,6 +118,9 @@ impl Timeseries {
         r: &RefSample,
         out: &ControlOutput<'_>,
         scored: &Scored<'_>,
+        wind_ned: &Vector3<f64>,
+        rotor_speed_rad_s: &[f64],
+        rotors: &[RotorLoad],
     ) {
         let truth = &scored.truth;
         let mut row = Vec::with_capacity(self.names.len());
@@ -121,9 +138,13 @@ impl Timeseries {
         row.extend(scored.outer_uncertainty[0].iter());
         row.extend(scored.outer_uncertainty[1].iter());
         row.extend(scored.barriers.iter());
+        row.extend(wind_ned.iter());
         row.extend(out.thrust_n);
         row.extend(scored.alpha_true);
         row.extend(out.alpha_hat);
+        row.extend(rotor_speed_rad_s);
+        row.extend(rotors.iter().map(|l| l.thrust_n));
+        row.extend(rotors.iter().map(|l| l.current_a));
         debug_assert_eq!(row.len(), self.names.len());
         for (col, value) in self.columns.iter_mut().zip(row) {
             col.push(value);

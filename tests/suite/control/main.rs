@@ -220,6 +220,41 @@ fn timeseries_follows_the_flight() {
     assert!((mae_x - r.mae_x_m).abs() < 1e-9 * r.mae_x_m.max(1.0));
 }
 
+#[test]
+fn timeseries_rotor_columns_carry_the_trimmed_weight() {
+    // S1 starts in trimmed hover in calm air on a vehicle of 0.9 × 450 kg: the
+    // rotors' true thrust carries its weight, 0.9 · 450 · 9.80665 = 3971.7 N,
+    // plus the rods' download under the slipstream, ≈ 2.2 % of the hover
+    // thrust (docs/design-choices.md §2: ≈ 5.3 N per rotor of 245 N).
+    let mut ts = Timeseries::new(18);
+    FlightSetup::new(&scenario("s1.toml"))
+        .unwrap()
+        .fly(0, Some(&mut ts));
+    let first = |name: &str| ts.column(name).unwrap()[0];
+    let thrust: f64 = (1..=18).map(|j| first(&format!("thrust_n_{j:02}"))).sum();
+    let weight = 0.9 * 450.0 * 9.80665;
+    assert!(
+        (thrust / weight - 1.022).abs() < 0.005,
+        "Σ thrust {thrust} N for a weight of {weight} N"
+    );
+    // Symmetric layout, no CoG offset: equal trimmed speeds.
+    let omega = first("rotor_speed_rad_s_01");
+    for j in 2..=18 {
+        assert!((first(&format!("rotor_speed_rad_s_{j:02}")) - omega).abs() < 1e-9 * omega);
+    }
+    // Calm air throughout; currents within the motor's [0, I_max] = [0, 150] A.
+    for axis in ["wind_n_m_s", "wind_e_m_s", "wind_d_m_s"] {
+        assert!(ts.column(axis).unwrap().iter().all(|&w| w == 0.0), "{axis}");
+    }
+    for j in 1..=18 {
+        let current = ts.column(&format!("current_a_{j:02}")).unwrap();
+        assert!(
+            current.iter().all(|&i| (0.0..=150.0).contains(&i)),
+            "rotor {j}"
+        );
+    }
+}
+
 /// Barrier tolerance of the safety acceptance: h ≥ −0.05 (m², m or m/s).
 const BARRIER_TOLERANCE: f64 = 0.05;
 
