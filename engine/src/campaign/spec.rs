@@ -204,6 +204,9 @@ pub struct Variant {
     /// Allocation, if it differs.
     #[serde(default)]
     pub allocation: Option<AllocationMode>,
+    /// `[controller] allocation_saturation`, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub allocation_saturation: Option<crate::control::allocation::Saturation>,
     /// Safety filter(s), if they differ from the base scenario's: "paper",
     /// "outer", "both" or "off"; `true` and `false` (the older spelling)
     /// mean "paper" and "off". Sets both `[safety] filter` and `enabled`.
@@ -772,6 +775,9 @@ impl Campaign {
                 if let Some(a) = v.allocation {
                     scenario.controller.allocation = a;
                 }
+                if let Some(s) = v.allocation_saturation {
+                    scenario.controller.allocation_saturation = s;
+                }
                 v.apply_safety(&mut scenario.safety);
                 v.name.clone()
             }
@@ -1203,9 +1209,19 @@ mod tests {
     #[test]
     fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\n"
         ))
         .unwrap();
+        assert_eq!(
+            (
+                c.run(0).scenario.controller.allocation_saturation,
+                c.run(1).scenario.controller.allocation_saturation
+            ),
+            (
+                crate::control::allocation::Saturation::Redistribute,
+                crate::control::allocation::Saturation::Airmode
+            )
+        );
         let (plain, governed) = (c.run(0).scenario.safety, c.run(1).scenario.safety);
         assert_eq!(
             (
@@ -1392,6 +1408,7 @@ mod tests {
                 ", altitude_rate_governor: None",
                 ", vertical_eso_bandwidth_rad_s: None",
                 ", vertical_command: Increment",
+                ", allocation_saturation: Redistribute",
                 ", inputs: None",
             ] {
                 text = text.replace(added, "");

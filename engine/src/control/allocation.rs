@@ -1,6 +1,8 @@
 //! Control allocation (paper §3.2, eqs. 40–46): virtual control v = [F_T, τ_x,
 //! τ_y, τ_z] to rotor thrusts u, static (L̂ = I) or dynamic (L̂ from the FDD),
-//! with rotor thrust limits respected by redistribution.
+//! with rotor thrust limits respected by redistribution or, where v is out
+//! of reach, by giving up the collective before the attitude
+//! ([`Saturation::AttitudeFirst`], ours).
 
 use nalgebra::{DMatrix, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
@@ -15,6 +17,37 @@ pub enum AllocationMode {
     Dynamic,
 }
 
+/// What the allocator gives up when no u within the thrust bounds meets v
+/// (ours: eq. 46 is silent, docs/design-choices.md §7).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Saturation {
+    /// Rotors past a bound are fixed there and the rest re-solved (the
+    /// redistributed pseudo-inverse); what it gives up falls where it falls,
+    /// the attitude torques included. Every published figure flies this.
+    #[default]
+    Redistribute,
+    /// When redistribution misses v: roll and pitch torque first, then yaw,
+    /// then the collective (the priorities of Faessler, Falanga & Scaramuzza,
+    /// RA-L 2017, for N rotors): the largest fraction of (τ_x, τ_y), in its
+    /// direction, that some collective allows, then the largest fraction of
+    /// τ_z, then the collective nearest F_T that both leave.
+    AttitudeFirst,
+    /// As `AttitudeFirst`, but only where the collective asked is below the
+    /// least that leaves the roll and pitch torque within reach: the
+    /// collective is raised for the attitude, never lowered for it (the
+    /// "airmode" of multirotor autopilots such as PX4, which keeps attitude
+    /// authority at zero throttle). Above that, redistribution's answer stands.
+    Airmode,
+}
+
+impl Saturation {
+    /// True for the default, `redistribute`.
+    pub fn is_redistribute(&self) -> bool {
+        *self == Self::Redistribute
+    }
+}
+
 /// The allocator of one vehicle.
 #[derive(Debug, Clone)]
 pub struct Allocator {
@@ -26,7 +59,27 @@ pub struct Allocator {
     u_min: f64,
     u_max: f64,
     free: Vec<bool>,
+    saturation: Saturation,
 }
+
+/// (Ḡ Ḡᵀ)⁻¹ if Ḡ has rank 4 to working precision: det(Ḡ Ḡᵀ) above
+/// [`RANK_TOLERANCE`] times the product of its diagonal (Hadamard's bound,
+/// reached when Ḡ's rows are orthogonal; the ratio ignores the rows'
+/// units). Three free rotors or fewer give a rank-deficient Ḡ Ḡᵀ whose
+/// determinant is rounding, not zero, and whose "inverse" is noise.
+fn well_posed_inverse(ggt: &Matrix4<f64>) -> Option<Matrix4<f64>> {
+    let hadamard = ggt[(0, 0)] * ggt[(1, 1)] * ggt[(2, 2)] * ggt[(3, 3)];
+    if !(ggt.determinant() > RANK_TOLERANCE * hadamard) {
+        return None;
+    }
+    ggt.try_inverse()
+}
+
+/// Smallest det(Ḡ Ḡᵀ)/Π diag accepted as rank 4. Measured on the default
+/// layout: below 1e-16 in magnitude, of either sign, for two or three free
+/// rotors; 1.6e-2 for four adjacent outer rotors; 1 for four outer rotors
+/// 90° apart, for the inner ring alone and for all 18.
+const RANK_TOLERANCE: f64 = 1e-9;
 
 /// Effectiveness below which a rotor is treated as lost and given no thrust.
 const LOST_ROTOR_ALPHA: f64 = 0.02;
@@ -44,7 +97,14 @@ impl Allocator {
             u_min,
             u_max,
             free: vec![true; n],
+            saturation: Saturation::Redistribute,
         }
+    }
+
+    /// The same allocator with `saturation` for a v out of reach.
+    pub fn with_saturation(mut self, saturation: Saturation) -> Self {
+        self.saturation = saturation;
+        self
     }
 
     /// G (4 × N).
@@ -72,8 +132,21 @@ impl Allocator {
     /// Eq. 46, u = Ḡᵀ(Ḡ Ḡᵀ)⁻¹ v with Ḡ = G L̂, then: rotors that would leave
     /// [u_min, u_max] are fixed at the bound they pass and the rest re-solved for
     /// what is left (redistributed pseudo-inverse), until all are within bounds
-    /// or fewer than four free rotors remain. Writes `u`; returns true if v is met.
+    /// or fewer than four free rotors remain. If v is still missed, the
+    /// [`Saturation`] policy decides. Writes `u`; returns true if v is met.
     pub fn allocate(&mut self, v: &Vector4<f64>, alpha: &[f64], u: &mut [f64]) -> bool {
+        let met = self.redistribute(v, alpha, u);
+        match self.saturation {
+            Saturation::Redistribute => {}
+            _ if met => {}
+            Saturation::AttitudeFirst => self.attitude_first(v, alpha, u, false),
+            Saturation::Airmode => self.attitude_first(v, alpha, u, true),
+        }
+        met
+    }
+
+    /// The redistributed pseudo-inverse of [`Allocator::allocate`].
+    fn redistribute(&mut self, v: &Vector4<f64>, alpha: &[f64], u: &mut [f64]) -> bool {
         let n = u.len();
         for j in 0..n {
             self.free[j] = alpha[j] > LOST_ROTOR_ALPHA;
@@ -104,7 +177,7 @@ impl Allocator {
                     ggt[(b, a)] = ggt[(a, b)];
                 }
             }
-            let Some(inv) = ggt.try_inverse() else {
+            let Some(inv) = well_posed_inverse(&ggt) else {
                 // Fewer than four independent free rotors: clamp and stop.
                 for j in 0..n {
                     u[j] = u[j].clamp(self.u_min, self.u_max);
@@ -132,6 +205,91 @@ impl Allocator {
             }
         }
         false
+    }
+
+    /// [`Saturation::AttitudeFirst`]: with P = Ḡᵀ(Ḡ Ḡᵀ)⁻¹ over the working
+    /// rotors, u = F P e₁ + s P (0, τ_x, τ_y, 0) + s_z P (0, 0, 0, τ_z). Each
+    /// rotor's bounds make the F that fit an interval for given (s, s_z); the
+    /// set of feasible (F, s, s_z) is convex and holds (0, 0, 0) when
+    /// u_min ≤ 0 ≤ u_max, so the largest s ∈ [0, 1] (then s_z) with a
+    /// non-empty interval is found by bisection, and F is F_T clamped to it.
+    /// Leaves `u` as redistribution wrote it when Ḡ has rank < 4 or even
+    /// zero torque has no collective within the bounds, and, with
+    /// `raise_only`, when F_T is not below that interval.
+    fn attitude_first(&self, v: &Vector4<f64>, alpha: &[f64], u: &mut [f64], raise_only: bool) {
+        let n = u.len();
+        let working = |j: usize| alpha[j] > LOST_ROTOR_ALPHA;
+        let mut ggt = Matrix4::zeros();
+        for j in (0..n).filter(|&j| working(j)) {
+            let col = self.columns[j] * alpha[j];
+            ggt += col * col.transpose();
+        }
+        let Some(inv) = well_posed_inverse(&ggt) else {
+            return;
+        };
+        // Per working rotor: its share of a unit collective (a), of the
+        // commanded roll–pitch torque (b) and of the commanded yaw (c).
+        let (ka, kb, kc) = (
+            inv * Vector4::new(1.0, 0.0, 0.0, 0.0),
+            inv * Vector4::new(0.0, v[1], v[2], 0.0),
+            inv * Vector4::new(0.0, 0.0, 0.0, v[3]),
+        );
+        let shares: Vec<(usize, f64, f64, f64)> = (0..n)
+            .filter(|&j| working(j))
+            .map(|j| {
+                let col = self.columns[j] * alpha[j];
+                (j, col.dot(&ka), col.dot(&kb), col.dot(&kc))
+            })
+            .collect();
+        let (lo, hi) = (self.u_min, self.u_max);
+        // The collectives F with every rotor within its bounds, if any.
+        let collectives = |s: f64, s_z: f64| -> Option<(f64, f64)> {
+            let (mut f_lo, mut f_hi) = (f64::NEG_INFINITY, f64::INFINITY);
+            for &(_, a, b, c) in &shares {
+                let x = s * b + s_z * c;
+                if a.abs() > 1e-12 {
+                    let (p, q) = ((lo - x) / a, (hi - x) / a);
+                    f_lo = f_lo.max(p.min(q));
+                    f_hi = f_hi.min(p.max(q));
+                } else if x < lo || x > hi {
+                    return None;
+                }
+            }
+            (f_lo <= f_hi).then_some((f_lo, f_hi))
+        };
+        // Largest fraction in [0, 1] that `fits`, given that 0 fits.
+        let largest = |fits: &dyn Fn(f64) -> bool| -> f64 {
+            if fits(1.0) {
+                return 1.0;
+            }
+            let (mut ok, mut bad) = (0.0, 1.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (ok + bad);
+                if fits(mid) {
+                    ok = mid;
+                } else {
+                    bad = mid;
+                }
+            }
+            ok
+        };
+        if collectives(0.0, 0.0).is_none() {
+            return;
+        }
+        let s = largest(&|s| collectives(s, 0.0).is_some());
+        let s_z = largest(&|s_z| collectives(s, s_z).is_some());
+        let Some((f_lo, f_hi)) = collectives(s, s_z) else {
+            return;
+        };
+        if raise_only && v[0] >= f_lo {
+            return;
+        }
+        let f = v[0].clamp(f_lo, f_hi);
+        u.fill(0.0); // lost rotors
+        for &(j, a, b, c) in &shares {
+            // Clamped for rounding only: the interval keeps every rotor within.
+            u[j] = (f * a + s * b + s_z * c).clamp(lo, hi);
+        }
     }
 }
 
@@ -195,5 +353,129 @@ mod tests {
         if met {
             assert!((a.virtual_control(&alpha, &u) - v).norm() < 1e-6);
         }
+    }
+
+    /// The default layout's Σ y_j² and max |y_j| by hand: 12 rotors at
+    /// 3.675 m, azimuths 15° + 30°k, and 6 at 1.95 m, 60°k (vehicle.rs), so
+    /// Σ y² = 12 · 3.675²/2 + 6 · 1.95²/2 and max |y| = 3.675 sin 75°.
+    fn roll_arms() -> (f64, f64) {
+        let sum_y2 = 12.0 * 3.675f64.powi(2) / 2.0 + 6.0 * 1.95f64.powi(2) / 2.0;
+        (sum_y2, 3.675 * 75f64.to_radians().sin())
+    }
+
+    #[test]
+    fn attitude_first_raises_the_collective_just_enough_for_the_torque() {
+        // F_T = 0 with a roll torque: no u ≥ 0 meets it. The layout's rows are
+        // orthogonal, so each rotor takes F/18 of the collective and
+        // τ_x y_j/Σy² of the torque (up to sign); u ≥ 0 at the outermost
+        // rotor needs F = 18 τ_x max|y| / Σy².
+        let mut a = allocator().with_saturation(Saturation::AttitudeFirst);
+        let alpha = vec![1.0; 18];
+        let v = Vector4::new(0.0, 1000.0, 0.0, 0.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u), "v is out of reach");
+        let (sum_y2, max_y) = roll_arms();
+        let f_min = 18.0 * 1000.0 * max_y / sum_y2;
+        let applied = a.virtual_control(&alpha, &u);
+        assert!(
+            (applied - Vector4::new(f_min, 1000.0, 0.0, 0.0)).norm() < 1e-6,
+            "{applied}"
+        );
+        assert!(u.iter().all(|&x| (0.0..=589.0).contains(&x)));
+        // Redistribution, on the same v, does not give the torque asked.
+        let mut r = allocator();
+        let mut u_r = vec![0.0; 18];
+        r.allocate(&v, &alpha, &mut u_r);
+        assert!((r.virtual_control(&alpha, &u_r)[1] - 1000.0).abs() > 100.0);
+    }
+
+    #[test]
+    fn attitude_first_keeps_the_torque_direction_at_the_bounds() {
+        // A roll torque beyond reach: at the largest fraction s the outermost
+        // rotors sit at 0 and 589 N, so F/18 = 589/2 and s τ_x max|y|/Σy² = 589/2:
+        // F = 5301 N whatever F_T asked, τ_x = 294.5 Σy²/max|y|, and no pitch or yaw.
+        let mut a = allocator().with_saturation(Saturation::AttitudeFirst);
+        let alpha = vec![1.0; 18];
+        let v = Vector4::new(4400.0, 1.0e5, 0.0, 0.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u));
+        let (sum_y2, max_y) = roll_arms();
+        let expected = Vector4::new(18.0 * 294.5, 294.5 * sum_y2 / max_y, 0.0, 0.0);
+        let applied = a.virtual_control(&alpha, &u);
+        assert!(
+            (applied - expected).norm() < 1e-6 * expected.norm(),
+            "{applied} vs {expected}"
+        );
+    }
+
+    #[test]
+    fn attitude_first_gives_up_yaw_before_roll_and_pitch() {
+        let mut a = allocator().with_saturation(Saturation::AttitudeFirst);
+        let mut alpha = vec![1.0; 18];
+        alpha[0] = 0.0;
+        alpha[5] = 0.5;
+        let v = Vector4::new(4400.0, 1500.0, -800.0, 5000.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u));
+        let applied = a.virtual_control(&alpha, &u);
+        assert!(
+            (applied[1] - 1500.0).abs() < 1e-6 && (applied[2] + 800.0).abs() < 1e-6,
+            "{applied}"
+        );
+        assert!(
+            applied[3] > 0.0 && applied[3] < 5000.0,
+            "yaw {}",
+            applied[3]
+        );
+        assert_eq!(u[0], 0.0, "a lost rotor gets nothing");
+        assert!(u.iter().all(|&x| (0.0..=589.0).contains(&x)));
+    }
+
+    #[test]
+    fn a_v_within_reach_is_allocated_alike_by_both_policies() {
+        let alpha = vec![1.0; 18];
+        let v = Vector4::new(4500.0, 150.0, -220.0, 40.0);
+        let (mut u, mut u_af) = (vec![0.0; 18], vec![0.0; 18]);
+        assert!(allocator().allocate(&v, &alpha, &mut u));
+        let mut af = allocator().with_saturation(Saturation::AttitudeFirst);
+        assert!(af.allocate(&v, &alpha, &mut u_af));
+        assert_eq!(u, u_af);
+    }
+
+    #[test]
+    fn too_few_free_rotors_are_not_reported_as_meeting_v() {
+        // F_T = 0 with a roll torque cannot be met by u ≥ 0. Redistribution
+        // fixes rotors at 0 until two remain; their Ḡ Ḡᵀ has rank 2 and a
+        // determinant of rounding (−3e-32 of its diagonal's product), whose
+        // "inverse" once gave two rotors 15.85 N each and reported v met.
+        let mut a = allocator();
+        let alpha = vec![1.0; 18];
+        let v = Vector4::new(0.0, 1000.0, 0.0, 0.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u));
+        assert!(u.iter().all(|&x| (0.0..=589.0).contains(&x)));
+    }
+
+    #[test]
+    fn airmode_raises_the_collective_for_the_torque_and_never_lowers_it() {
+        let alpha = vec![1.0; 18];
+        let (sum_y2, max_y) = roll_arms();
+        // Below the least collective for the torque: as attitude first.
+        let mut a = allocator().with_saturation(Saturation::Airmode);
+        let v = Vector4::new(0.0, 1000.0, 0.0, 0.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u));
+        let f_min = 18.0 * 1000.0 * max_y / sum_y2;
+        let applied = a.virtual_control(&alpha, &u);
+        assert!(
+            (applied - Vector4::new(f_min, 1000.0, 0.0, 0.0)).norm() < 1e-6,
+            "{applied}"
+        );
+        // A collective above it, with a torque beyond reach: redistribution's answer.
+        let v = Vector4::new(9000.0, 6000.0, 0.0, 0.0);
+        let (mut u_air, mut u_red) = (vec![0.0; 18], vec![0.0; 18]);
+        assert!(!a.allocate(&v, &alpha, &mut u_air));
+        assert!(!allocator().allocate(&v, &alpha, &mut u_red));
+        assert_eq!(u_air, u_red);
     }
 }

@@ -219,7 +219,8 @@ impl PaperControllerDesign {
             theta_filter: CommandFilter::new(0.0, c.outer.filter_zeta, c.outer.filter_omega_n),
             fdd: self.fdd0.clone(),
             vertical_nav: VerticalFilter::new(&c.navigation),
-            allocator: Allocator::new(self.g.clone(), c.min_rotor_thrust_n, self.u_max),
+            allocator: Allocator::new(self.g.clone(), c.min_rotor_thrust_n, self.u_max)
+                .with_saturation(c.allocation_saturation),
             // Checked in `new`; built per flight because the solver keeps per-flight state.
             filter: if self.safety.selected_filter().paper() {
                 SafetyFilter::new(&self.safety, n).ok()

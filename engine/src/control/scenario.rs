@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::config_error::{finite, non_negative, positive, ConfigError};
-use crate::control::allocation::AllocationMode;
+use crate::control::allocation::{AllocationMode, Saturation};
 use crate::control::cancdo::InnerLoopGains;
 use crate::control::fdd::FddConfig;
 use crate::control::navigation::NavigationConfig;
@@ -94,6 +94,11 @@ pub struct ControllerConfig {
     pub outer_law: OuterLaw,
     /// Control allocation (Table 4).
     pub allocation: AllocationMode,
+    /// What the allocation gives up when v is out of reach (ours,
+    /// docs/design-choices.md §7): "redistribute" (default),
+    /// "attitude_first" or "airmode". Left out of the serialised scenario at the default.
+    #[serde(skip_serializing_if = "Saturation::is_redistribute")]
+    pub allocation_saturation: Saturation,
     /// Inner-loop gains (Table 1).
     pub inner: InnerLoopGains,
     /// Outer-loop gains (Table 1).
@@ -119,6 +124,7 @@ impl Default for ControllerConfig {
         Self {
             outer_law: OuterLaw::EsoPd,
             allocation: AllocationMode::Dynamic,
+            allocation_saturation: Saturation::Redistribute,
             inner: InnerLoopGains::default(),
             outer: OuterLoopGains::default(),
             fdd: FddConfig::default(),
