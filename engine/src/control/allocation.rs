@@ -24,7 +24,7 @@ pub enum AllocationMode {
 pub enum Saturation {
     /// Rotors past a bound are fixed there and the rest re-solved (the
     /// redistributed pseudo-inverse); what it gives up falls where it falls,
-    /// the attitude torques included. Every published figure flies this.
+    /// the attitude torques included. The default.
     #[default]
     Redistribute,
     /// When redistribution misses v: roll and pitch torque first, then yaw,
