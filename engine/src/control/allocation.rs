@@ -69,10 +69,24 @@ pub struct Allocator {
 /// determinant is rounding, not zero, and whose "inverse" is noise.
 fn well_posed_inverse(ggt: &Matrix4<f64>) -> Option<Matrix4<f64>> {
     let hadamard = ggt[(0, 0)] * ggt[(1, 1)] * ggt[(2, 2)] * ggt[(3, 3)];
-    if !(ggt.determinant() > RANK_TOLERANCE * hadamard) {
+    if !(determinant4(ggt) > RANK_TOLERANCE * hadamard) {
         return None;
     }
     ggt.try_inverse()
+}
+
+/// det M by Laplace expansion in the 2 × 2 minors of its first two rows
+/// and of its last two: 30 multiplications, where nalgebra's
+/// `determinant` runs a general LU (this is in every allocation).
+#[inline]
+fn determinant4(m: &Matrix4<f64>) -> f64 {
+    let minor =
+        |r: usize, a: usize, b: usize| m[(r, a)] * m[(r + 1, b)] - m[(r, b)] * m[(r + 1, a)];
+    minor(0, 0, 1) * minor(2, 2, 3) - minor(0, 0, 2) * minor(2, 1, 3)
+        + minor(0, 0, 3) * minor(2, 1, 2)
+        + minor(0, 1, 2) * minor(2, 0, 3)
+        - minor(0, 1, 3) * minor(2, 0, 2)
+        + minor(0, 2, 3) * minor(2, 0, 1)
 }
 
 /// Smallest det(Ḡ Ḡᵀ)/Π diag accepted as rank 4. Measured on the default
@@ -477,5 +491,19 @@ mod tests {
         assert!(!a.allocate(&v, &alpha, &mut u_air));
         assert!(!allocator().allocate(&v, &alpha, &mut u_red));
         assert_eq!(u_air, u_red);
+    }
+
+    #[test]
+    fn the_closed_form_determinant_is_nalgebras() {
+        let a = Matrix4::new(
+            4.0, -2.0, 1.0, 3.0, 0.5, 7.0, -1.5, 2.0, 1.0, 0.0, 3.0, -4.0, 2.5, 1.0, 0.0, 6.0,
+        );
+        for m in [a, a * a.transpose(), Matrix4::identity() * 3.0] {
+            let (ours, theirs) = (determinant4(&m), m.determinant());
+            assert!(
+                (ours - theirs).abs() < 1e-10 * theirs.abs().max(1.0),
+                "{ours} vs {theirs}"
+            );
+        }
     }
 }
