@@ -1218,7 +1218,7 @@ mod tests {
                 c.run(1).scenario.controller.allocation_saturation
             ),
             (
-                crate::control::allocation::Saturation::Redistribute,
+                crate::control::allocation::Saturation::LeastSquares,
                 crate::control::allocation::Saturation::Airmode
             )
         );
@@ -1408,7 +1408,7 @@ mod tests {
                 ", altitude_rate_governor: None",
                 ", vertical_eso_bandwidth_rad_s: None",
                 ", vertical_command: Increment",
-                ", allocation_saturation: Redistribute",
+                ", allocation_saturation: LeastSquares",
                 ", inputs: None",
             ] {
                 text = text.replace(added, "");

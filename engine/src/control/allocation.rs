@@ -2,10 +2,12 @@
 //! τ_y, τ_z] to rotor thrusts u, static (L̂ = I) or dynamic (L̂ from the FDD),
 //! with rotor thrust limits respected by redistribution or, where v is out
 //! of reach, by giving up the collective before the attitude
-//! ([`Saturation::AttitudeFirst`], ours).
+//! ([`Saturation::AttitudeFirst`], [`Saturation::LeastSquares`], ours).
 
 use nalgebra::{DMatrix, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
+
+use crate::control::allocation_lsq::LeastSquaresAllocation;
 
 /// Static or dynamic allocation (Table 4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -24,8 +26,8 @@ pub enum AllocationMode {
 pub enum Saturation {
     /// Rotors past a bound are fixed there and the rest re-solved (the
     /// redistributed pseudo-inverse); what it gives up falls where it falls,
-    /// the attitude torques included. The default.
-    #[default]
+    /// the attitude torques included, and their sign with them (the default
+    /// until 2026-12-18, docs/design-choices.md §7).
     Redistribute,
     /// When redistribution misses v: roll and pitch torque first, then yaw,
     /// then the collective (the priorities of Faessler, Falanga & Scaramuzza,
@@ -39,12 +41,19 @@ pub enum Saturation {
     /// "airmode" of multirotor autopilots such as PX4, which keeps attitude
     /// authority at zero throttle). Above that, redistribution's answer stands.
     Airmode,
+    /// When redistribution misses v: the u within the bounds nearest v in a
+    /// norm that weights roll and pitch far above the collective and the
+    /// collective far above yaw ([`crate::control::allocation_lsq`]). It never
+    /// answers a torque with its opposite, and moves the collective only as
+    /// far as the torque needs. The default.
+    #[default]
+    LeastSquares,
 }
 
 impl Saturation {
-    /// True for the default, `redistribute`.
-    pub fn is_redistribute(&self) -> bool {
-        *self == Self::Redistribute
+    /// True for the default, `least_squares`.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
     }
 }
 
@@ -60,6 +69,7 @@ pub struct Allocator {
     u_max: f64,
     free: Vec<bool>,
     saturation: Saturation,
+    least_squares: LeastSquaresAllocation,
 }
 
 /// (Ḡ Ḡᵀ)⁻¹ if Ḡ has rank 4 to working precision: det(Ḡ Ḡᵀ) above
@@ -106,12 +116,13 @@ impl Allocator {
             .map(|j| Vector4::new(g[(0, j)], g[(1, j)], g[(2, j)], g[(3, j)]))
             .collect();
         Self {
+            least_squares: LeastSquaresAllocation::new(&g),
             g,
             columns,
             u_min,
             u_max,
             free: vec![true; n],
-            saturation: Saturation::Redistribute,
+            saturation: Saturation::default(),
         }
     }
 
@@ -155,6 +166,19 @@ impl Allocator {
             _ if met => {}
             Saturation::AttitudeFirst => self.attitude_first(v, alpha, u, false),
             Saturation::Airmode => self.attitude_first(v, alpha, u, true),
+            Saturation::LeastSquares => {
+                for j in 0..u.len() {
+                    self.free[j] = alpha[j] > LOST_ROTOR_ALPHA;
+                }
+                self.least_squares.solve(
+                    &self.columns,
+                    alpha,
+                    &self.free,
+                    v,
+                    (self.u_min, self.u_max),
+                    u,
+                );
+            }
         }
         met
     }
@@ -320,7 +344,9 @@ mod tests {
             PlantConfig::default(),
         )
         .unwrap();
+        // Redistribution alone: the tests name any other policy they use.
         Allocator::new(allocation_matrix(&plant), 0.0, 589.0)
+            .with_saturation(Saturation::Redistribute)
     }
 
     #[test]
@@ -491,6 +517,169 @@ mod tests {
         assert!(!a.allocate(&v, &alpha, &mut u_air));
         assert!(!allocator().allocate(&v, &alpha, &mut u_red));
         assert_eq!(u_air, u_red);
+    }
+
+    /// ½‖W(Ḡu − v)‖² + ½ε‖u‖², the least-squares policy's objective.
+    fn lsq_objective(a: &Allocator, alpha: &[f64], v: &Vector4<f64>, u: &[f64]) -> f64 {
+        let e = a.virtual_control(alpha, u) - v;
+        let w = a.least_squares.weights();
+        0.5 * (0..4).map(|r| w[r] * e[r] * e[r]).sum::<f64>()
+            + 0.5
+                * crate::control::allocation_lsq::NORM_WEIGHT
+                * u.iter().map(|x| x * x).sum::<f64>()
+    }
+
+    #[test]
+    fn least_squares_raises_the_collective_only_as_far_as_the_torque_needs() {
+        // F_T = 100 N with τ_x = 1000 N m: u ≥ 0 gives τ_x ≤ F max|y|, so the
+        // torque needs F ≥ 1000/max|y| ≈ 282 N, reached by the two outer rotors
+        // at ±75° from the x axis (azimuths 75° and 105°: equal y, opposite x,
+        // so no pitch). Attitude first, confined to the pseudo-inverse's
+        // shares, needs 18 τ_x max|y|/Σy² ≈ 691 N.
+        let mut a = allocator().with_saturation(Saturation::LeastSquares);
+        let alpha = vec![1.0; 18];
+        let v = Vector4::new(100.0, 1000.0, 0.0, 0.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u), "v is out of reach");
+        let applied = a.virtual_control(&alpha, &u);
+        let (sum_y2, max_y) = roll_arms();
+        assert!((applied[1] - 1000.0).abs() < 1.0, "{applied}");
+        assert!(applied[2].abs() < 1.0, "{applied}");
+        assert!(applied[0] >= applied[1] / max_y - 1e-9, "{applied}");
+        assert!(
+            applied[0] < 0.5 * 18.0 * 1000.0 * max_y / sum_y2,
+            "{applied}"
+        );
+        assert!(u.iter().all(|&x| (0.0..=589.0).contains(&x)));
+    }
+
+    #[test]
+    fn least_squares_gives_the_roll_torque_the_bounds_allow() {
+        // A roll torque beyond reach: every rotor with y > 0 at 589 N and the
+        // rest at 0 gives the most, τ_x = 589 Σ_{y>0} y (the six outer rotors
+        // at 15°…165° and the inner ones at 60° and 120°; their x cancel in
+        // pairs, so no pitch), and a collective of 8 · 589 N.
+        let mut a = allocator().with_saturation(Saturation::LeastSquares);
+        let alpha = vec![1.0; 18];
+        let v = Vector4::new(4400.0, 1.0e5, 0.0, 0.0);
+        let mut u = vec![0.0; 18];
+        assert!(!a.allocate(&v, &alpha, &mut u));
+        let outer: f64 = (0..6)
+            .map(|k| (15.0 + 30.0 * k as f64).to_radians().sin())
+            .sum();
+        let inner = 2.0 * 60f64.to_radians().sin();
+        let tau_max = 589.0 * (3.675 * outer + 1.95 * inner);
+        let applied = a.virtual_control(&alpha, &u);
+        assert!(
+            (applied[1] - tau_max).abs() < 1e-3 * tau_max,
+            "{applied} vs {tau_max}"
+        );
+        assert!(applied[2].abs() < 1.0, "{applied}");
+        assert!(
+            (applied[0] - 8.0 * 589.0).abs() < 0.01 * 8.0 * 589.0,
+            "{applied}"
+        );
+    }
+
+    #[test]
+    fn least_squares_is_nearer_v_than_redistribution_and_never_reverses_the_torque() {
+        // Random v out of reach on a vehicle with faults: the policy's answer is
+        // the minimiser, so its objective is no larger than at redistribution's
+        // answer (a point of the same box); and where redistribution gives a
+        // roll–pitch torque pointing away from the one asked, it does not.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut missed, mut reversed) = (0, 0);
+        for _ in 0..2000 {
+            // One rotor lost and one weakened, a collective near the top
+            // (campaigns/rare/hover-gust's lost vehicles) or anywhere.
+            let mut alpha = vec![1.0; 18];
+            alpha[rng.gen_range(0..18)] = 0.0;
+            alpha[rng.gen_range(0..18)] = rng.gen_range(0.2..0.8);
+            let v = Vector4::new(
+                rng.gen_range(-500.0..7000.0),
+                rng.gen_range(-3000.0..3000.0),
+                rng.gen_range(-3000.0..3000.0),
+                rng.gen_range(-300.0..300.0),
+            );
+            let (mut u_r, mut u_l) = (vec![0.0; 18], vec![0.0; 18]);
+            if allocator().allocate(&v, &alpha, &mut u_r) {
+                continue;
+            }
+            missed += 1;
+            let mut l = allocator().with_saturation(Saturation::LeastSquares);
+            l.allocate(&v, &alpha, &mut u_l);
+            // The solve itself succeeded (a failed one would leave u_r).
+            let working: Vec<bool> = alpha.iter().map(|&a| a > LOST_ROTOR_ALPHA).collect();
+            let mut again = vec![0.0; 18];
+            let columns = l.columns.clone();
+            assert!(l.least_squares.solve(
+                &columns,
+                &alpha,
+                &working,
+                &v,
+                (0.0, 589.0),
+                &mut again
+            ));
+            assert_eq!(again, u_l);
+            assert!(u_l.iter().all(|&x| (0.0..=589.0).contains(&x)));
+            assert!(
+                (0..18).all(|j| alpha[j] > 0.0 || u_l[j] == 0.0),
+                "lost rotors get nothing"
+            );
+            let (j_r, j_l) = (
+                lsq_objective(&l, &alpha, &v, &u_r),
+                lsq_objective(&l, &alpha, &v, &u_l),
+            );
+            assert!(j_l <= j_r * (1.0 + 1e-6) + 1e-6, "{v}: {j_l} > {j_r}");
+            let dot = |u: &[f64]| {
+                let t = l.virtual_control(&alpha, u);
+                t[1] * v[1] + t[2] * v[2]
+            };
+            if dot(&u_r) < 0.0 {
+                reversed += 1;
+            }
+            assert!(
+                dot(&u_l) >= 0.0,
+                "{v}: reversed to {}",
+                l.virtual_control(&alpha, &u_l)
+            );
+        }
+        assert!(
+            missed > 100 && reversed > 0,
+            "missed {missed}, reversed {reversed}"
+        );
+    }
+
+    #[test]
+    fn least_squares_updated_in_place_answers_as_one_set_up_afresh() {
+        // One allocator through a sequence (its solver set up once, then
+        // updated) against a new one per v: the same bits, so a flight does
+        // not depend on when the solver was set up.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut alpha = vec![1.0; 18];
+        alpha[3] = 0.0;
+        let mut kept = allocator().with_saturation(Saturation::LeastSquares);
+        let mut solved = 0;
+        for step in 0..200 {
+            alpha[8] = 0.3 + 0.5 * (step as f64 / 200.0); // α̂ moving
+            let v = Vector4::new(
+                rng.gen_range(4000.0..8000.0),
+                rng.gen_range(-8000.0..8000.0),
+                rng.gen_range(-8000.0..8000.0),
+                rng.gen_range(-400.0..400.0),
+            );
+            let (mut u_kept, mut u_new) = (vec![0.0; 18], vec![0.0; 18]);
+            if kept.allocate(&v, &alpha, &mut u_kept) {
+                continue;
+            }
+            solved += 1;
+            let mut fresh = allocator().with_saturation(Saturation::LeastSquares);
+            fresh.allocate(&v, &alpha, &mut u_new);
+            assert_eq!(u_kept, u_new, "step {step}");
+        }
+        assert!(solved > 100, "{solved}");
     }
 
     #[test]

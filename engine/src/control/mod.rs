@@ -3,6 +3,7 @@
 //! CBF safety filter, composed into a closed loop. Pure, like the physics.
 
 pub mod allocation;
+pub mod allocation_lsq;
 pub mod cancdo;
 pub mod closed_loop;
 pub mod controller;

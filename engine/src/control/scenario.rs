@@ -95,9 +95,10 @@ pub struct ControllerConfig {
     /// Control allocation (Table 4).
     pub allocation: AllocationMode,
     /// What the allocation gives up when v is out of reach (ours,
-    /// docs/design-choices.md §7): "redistribute" (default),
-    /// "attitude_first" or "airmode". Left out of the serialised scenario at the default.
-    #[serde(skip_serializing_if = "Saturation::is_redistribute")]
+    /// docs/design-choices.md §7): "least_squares" (default),
+    /// "redistribute", "attitude_first" or "airmode". Left out of the
+    /// serialised scenario at the default.
+    #[serde(skip_serializing_if = "Saturation::is_default")]
     pub allocation_saturation: Saturation,
     /// Inner-loop gains (Table 1).
     pub inner: InnerLoopGains,
@@ -124,7 +125,7 @@ impl Default for ControllerConfig {
         Self {
             outer_law: OuterLaw::EsoPd,
             allocation: AllocationMode::Dynamic,
-            allocation_saturation: Saturation::Redistribute,
+            allocation_saturation: Saturation::default(),
             inner: InnerLoopGains::default(),
             outer: OuterLoopGains::default(),
             fdd: FddConfig::default(),

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use gauntlet_engine::control::allocation::Saturation;
 use gauntlet_engine::control::cancdo::NetworkControlInput;
 use gauntlet_engine::control::closed_loop::FlightSetup;
 use gauntlet_engine::control::report::{FlightOutcome, FlightReport};
@@ -293,29 +294,43 @@ fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_break
     assert!(on.qp_solves > 100, "{}", on.qp_solves);
 }
 
-/// §4.5 on seed 3 (docs/validation.md, "Rates first, and a governor"): the
-/// 9 m/s updraft lifts the vehicle above the ceiling; the outer filter
-/// alone, holding the descent limit against an altitude loop that asks for
-/// ever more, loses the vehicle; with the altitude-rate governor the loop
-/// itself asks for no more than 90 % of the limit, and the flight completes
-/// with the descent limit held.
+/// §4.5 on seed 3 (docs/validation.md, "Rates first, and a governor" and
+/// "What the allocation gives up"): the 9 m/s updraft lifts the vehicle
+/// above the ceiling. With the redistributing allocator of before
+/// 2026-12-18 the outer filter alone loses the vehicle: the allocation
+/// answers the attitude torque with its opposite. The least-squares
+/// allocation (the default) brings it home with every barrier held, and so
+/// does the altitude-rate governor, which has the loop ask for no more than
+/// 90 % of the limit.
 #[test]
-fn the_altitude_rate_governor_brings_section_4_5_seed_3_home_within_the_descent_limit() {
-    let governed = fly("safety-governed.toml", 3);
-    assert_eq!(
-        governed.outcome,
-        FlightOutcome::Completed,
-        "{}",
-        governed.outcome_detail
-    );
-    assert!(
-        governed.h4_min >= -BARRIER_TOLERANCE,
-        "h4_min = {}",
-        governed.h4_min
-    );
-    let mut outer = scenario("safety-governed.toml");
-    outer.safety.altitude_rate_governor = None;
-    let lost = FlightSetup::new(&outer).unwrap().fly(3, None);
+fn section_4_5_seed_3_comes_home_with_the_governor_or_the_least_squares_allocation() {
+    for name in ["safety-governed.toml", "safety-outer.toml"] {
+        let flown = if name == "safety-outer.toml" {
+            let mut outer = scenario("safety-governed.toml");
+            outer.safety.altitude_rate_governor = None;
+            FlightSetup::new(&outer).unwrap().fly(3, None)
+        } else {
+            fly(name, 3)
+        };
+        assert_eq!(
+            flown.outcome,
+            FlightOutcome::Completed,
+            "{name}: {}",
+            flown.outcome_detail
+        );
+        for (barrier, h) in [
+            ("h1", flown.h1_min),
+            ("h2", flown.h2_min),
+            ("h3", flown.h3_min),
+            ("h4", flown.h4_min),
+        ] {
+            assert!(h >= -BARRIER_TOLERANCE, "{name}: {barrier}_min = {h}");
+        }
+    }
+    let mut redistributing = scenario("safety-governed.toml");
+    redistributing.safety.altitude_rate_governor = None;
+    redistributing.controller.allocation_saturation = Saturation::Redistribute;
+    let lost = FlightSetup::new(&redistributing).unwrap().fly(3, None);
     assert_ne!(lost.outcome, FlightOutcome::Completed);
 }
 
