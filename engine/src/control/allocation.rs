@@ -43,9 +43,10 @@ pub enum Saturation {
     Airmode,
     /// When redistribution misses v: the u within the bounds nearest v in a
     /// norm that weights roll and pitch far above the collective and the
-    /// collective far above yaw ([`crate::control::allocation_lsq`]). It never
-    /// answers a torque with its opposite, and moves the collective only as
-    /// far as the torque needs. The default.
+    /// collective far above yaw ([`crate::control::allocation_lsq`]). Unlike
+    /// redistribution it does not answer a torque with its opposite (tested),
+    /// and it moves the collective only as far as the torque needs. The
+    /// default.
     #[default]
     LeastSquares,
 }

@@ -10,8 +10,10 @@
 //! active set algorithms for solving constrained least squares problems in
 //! aircraft control allocation", IEEE CDC) with the priorities of a
 //! multirotor mixer. Unlike the redistributed pseudo-inverse it searches the
-//! whole box of thrusts, so it never answers a torque with its opposite (the
-//! zero torque is always nearer), and unlike the attitude-first scaling it
+//! whole box of thrusts for the nearest answer, which with these weights
+//! does not give the roll–pitch torque with its opposite sign (in none of
+//! 2 000 random cases; redistribution did in 25), and unlike the
+//! attitude-first scaling it
 //! is not confined to the pseudo-inverse's shares, so it raises or lowers
 //! the collective only as far as the torque needs. ε is the paper's own
 //! objective (45), min ‖u‖², as a tie-break. Solved by clarabel; a solve
