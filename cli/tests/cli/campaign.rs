@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::support::{gauntlet, gauntlet_ok, rows, spawn_until_parts, stdout_json, temp_dir};
+use crate::support::{gauntlet, gauntlet_ok, repo, rows, spawn_until_parts, stdout_json, temp_dir};
 
 /// A spec of `runs` short hover flights with dispersed mass and wind, inline scenario.
 fn short_spec(dir: &Path, runs: u64) -> PathBuf {
@@ -260,16 +260,34 @@ fn f64_of(v: &serde_json::Value) -> f64 {
     f64::from_bits(v.as_u64().expect("a Float64 cell"))
 }
 
-/// The `margin` column (issue #18): on the smoke campaign (its criteria:
-/// completed, barriers within 0.05; some of its 24 flights fail) negative
-/// exactly on the failed runs, and with a chosen `[margin]` the metric's
-/// normalised distance to its limit, recomputed here from the row's own
-/// column.
+/// The `margin` column (issue #18): on the smoke campaign with a
+/// cross-track limit of 2.2 m added to its criteria (completed, barriers
+/// within 0.05, RRMSE(p) ≤ 1 %; every one of its 24 flights meets those,
+/// and they stray 1.7–3.0 m), negative exactly on the failed runs, and
+/// with a chosen `[margin]` the metric's normalised distance to its limit,
+/// recomputed here from the row's own column.
 #[test]
 fn the_margin_is_negative_exactly_on_failures_and_can_be_chosen() {
     let base = temp_dir("margin");
     let dir = base.path().join("smoke");
-    crate::support::run_smoke(&dir);
+    let smoke = base.path().join("smoke.toml");
+    let text = std::fs::read_to_string(repo().join("campaigns/smoke.toml")).unwrap();
+    assert!(
+        text.trim_end().ends_with("max_rrmse_pos_pct = 1.0"),
+        "[success] comes last"
+    );
+    std::fs::write(&smoke, format!("{text}max_cross_track_m = 2.2\n")).unwrap();
+    gauntlet_ok(&[
+        "campaign",
+        "run",
+        smoke.to_str().unwrap(),
+        "--campaigns",
+        &repo().join("campaigns").to_string_lossy(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--threads",
+        "2",
+    ]);
     let all = rows(&dir);
     let failed = all.iter().filter(|r| r["success"] == false).count();
     assert!(

@@ -11,8 +11,10 @@ use gauntlet_engine::campaign::rare_event::RareMethod;
 use crate::support::{gauntlet, gauntlet_ok, repo, rows, stdout_json, temp_dir};
 
 /// S3 (its own eq. 71 faults, one stratum) with the smoke campaign's
-/// criteria and a dispersed mass and steady wind: 3 inputs, so a CMA-ES
-/// generation is 7 flights. Its `runs` (the importance-sampling budget) is
+/// criteria and a cross-track limit of 2.5 m (S3 flies within 2.2 m in
+/// calm air; without the limit every flight of the box succeeds), and a
+/// dispersed mass and steady wind: 3 inputs, so a CMA-ES generation is 7
+/// flights. Its `runs` (the importance-sampling budget) is
 /// below the search's 42 flights, which replay must accept all the same.
 fn spec(dir: &Path, rare_event: bool) -> PathBuf {
     let path = dir.join(if rare_event {
@@ -43,6 +45,7 @@ wind_from_deg = {{ dist = "uniform", low = 0.0, high = 360.0 }}
 completed = true
 barrier_tolerance = 0.05
 max_rrmse_pos_pct = 1.0
+max_cross_track_m = 2.5
 
 {rare}"#
         ),
