@@ -277,17 +277,7 @@ fn the_margin_is_negative_exactly_on_failures_and_can_be_chosen() {
         "[success] comes last"
     );
     std::fs::write(&smoke, format!("{text}max_cross_track_m = 2.2\n")).unwrap();
-    gauntlet_ok(&[
-        "campaign",
-        "run",
-        smoke.to_str().unwrap(),
-        "--campaigns",
-        &repo().join("campaigns").to_string_lossy(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--threads",
-        "2",
-    ]);
+    crate::support::run_spec(&smoke, &dir);
     let all = rows(&dir);
     let failed = all.iter().filter(|r| r["success"] == false).count();
     assert!(

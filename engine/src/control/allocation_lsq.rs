@@ -161,7 +161,9 @@ impl LeastSquaresAllocation {
 }
 
 /// The upper triangle of the symmetric `p`, column by column (clarabel's
-/// form for P).
+/// form for P), every entry kept: `CscMatrix::from(..).to_triu()` drops
+/// zeros, and a sparsity pattern that moved with the values would refuse
+/// the in-place `update_P`.
 fn upper_triangle_csc(p: &DMatrix<f64>) -> CscMatrix<f64> {
     let n = p.ncols();
     let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());

@@ -283,15 +283,20 @@ fn safety_experiment_filter_holds_the_descent_limit_the_nominal_controller_break
         off.h4_violation_s
     );
     // With it, every barrier holds within the tolerance, and the QP did work.
-    for (name, h) in [
-        ("h1", on.h1_min),
-        ("h2", on.h2_min),
-        ("h3", on.h3_min),
-        ("h4", on.h4_min),
-    ] {
-        assert!(h >= -BARRIER_TOLERANCE, "{name}_min = {h}");
-    }
+    assert_barriers_held(&on, "with the filter");
     assert!(on.qp_solves > 100, "{}", on.qp_solves);
+}
+
+/// Every barrier's minimum within [`BARRIER_TOLERANCE`] of 0.
+fn assert_barriers_held(report: &FlightReport, flight: &str) {
+    for (barrier, h) in [
+        ("h1", report.h1_min),
+        ("h2", report.h2_min),
+        ("h3", report.h3_min),
+        ("h4", report.h4_min),
+    ] {
+        assert!(h >= -BARRIER_TOLERANCE, "{flight}: {barrier}_min = {h}");
+    }
 }
 
 /// §4.5 on seed 3 (docs/validation.md, "Rates first, and a governor" and
@@ -318,14 +323,7 @@ fn section_4_5_seed_3_comes_home_with_the_governor_or_the_least_squares_allocati
             "{name}: {}",
             flown.outcome_detail
         );
-        for (barrier, h) in [
-            ("h1", flown.h1_min),
-            ("h2", flown.h2_min),
-            ("h3", flown.h3_min),
-            ("h4", flown.h4_min),
-        ] {
-            assert!(h >= -BARRIER_TOLERANCE, "{name}: {barrier}_min = {h}");
-        }
+        assert_barriers_held(&flown, name);
     }
     let mut redistributing = scenario("safety-governed.toml");
     redistributing.safety.altitude_rate_governor = None;

@@ -76,10 +76,15 @@ pub fn summary_without_place(out: &Output) -> serde_json::Value {
 /// `campaign run campaigns/smoke.toml --out out --threads 2`: the local run
 /// the sharded, Slurm and object-storage tests compare against.
 pub fn run_smoke(out: &Path) {
+    run_spec(&repo().join("campaigns/smoke.toml"), out);
+}
+
+/// `campaign run SPEC --campaigns campaigns --out out --threads 2`.
+pub fn run_spec(spec: &Path, out: &Path) {
     gauntlet_ok(&[
         "campaign",
         "run",
-        &repo().join("campaigns/smoke.toml").to_string_lossy(),
+        &spec.to_string_lossy(),
         "--campaigns",
         &repo().join("campaigns").to_string_lossy(),
         "--out",
