@@ -225,6 +225,11 @@ pub struct Variant {
     /// `[safety] vertical_command` for this variant, if it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vertical_command: Option<crate::control::safety::VerticalCommand>,
+    /// `[safety] vertical_uncertainty_bound_m_s2` (δ₂, the vertical rows'
+    /// margin for the disturbance estimate's error) for this variant, if
+    /// it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vertical_uncertainty_bound_m_s2: Option<f64>,
 }
 
 impl Variant {
@@ -244,6 +249,9 @@ impl Variant {
         }
         if let Some(v) = self.vertical_command {
             safety.vertical_command = v;
+        }
+        if let Some(d) = self.vertical_uncertainty_bound_m_s2 {
+            safety.vertical_uncertainty_bound_m_s2 = d;
         }
     }
 }
@@ -1209,7 +1217,7 @@ mod tests {
     #[test]
     fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\n"
         ))
         .unwrap();
         assert_eq!(
@@ -1246,6 +1254,16 @@ mod tests {
                 crate::control::safety::VerticalCommand::Held
             )
         );
+        assert_eq!(
+            (
+                plain.vertical_uncertainty_bound_m_s2,
+                governed.vertical_uncertainty_bound_m_s2
+            ),
+            (
+                crate::control::safety::SafetyConfig::default().vertical_uncertainty_bound_m_s2,
+                2.0
+            )
+        );
         assert_eq!(governed.selected_filter(), plain.selected_filter());
         for (line, field) in [
             (
@@ -1256,6 +1274,10 @@ mod tests {
             (
                 "vertical_eso_bandwidth_rad_s = -1.0",
                 "variants[0].vertical_eso_bandwidth_rad_s",
+            ),
+            (
+                "vertical_uncertainty_bound_m_s2 = -0.5",
+                "variants[0].vertical_uncertainty_bound_m_s2",
             ),
         ] {
             let e = spec(&format!("{BASE}[[variants]]\nname = \"v\"\n{line}\n")).unwrap_err();
