@@ -230,6 +230,14 @@ pub struct Variant {
     /// it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vertical_uncertainty_bound_m_s2: Option<f64>,
+    /// `[safety] horizontal_eso_bandwidth_rad_s` (the outer filter's own
+    /// horizontal ESO) for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizontal_eso_bandwidth_rad_s: Option<f64>,
+    /// `[safety] corridor_projection` ("held" or "moving") for this
+    /// variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corridor_projection: Option<crate::control::safety::CorridorProjection>,
 }
 
 impl Variant {
@@ -252,6 +260,12 @@ impl Variant {
         }
         if let Some(d) = self.vertical_uncertainty_bound_m_s2 {
             safety.vertical_uncertainty_bound_m_s2 = d;
+        }
+        if let Some(w) = self.horizontal_eso_bandwidth_rad_s {
+            safety.horizontal_eso_bandwidth_rad_s = Some(w);
+        }
+        if let Some(p) = self.corridor_projection {
+            safety.corridor_projection = p;
         }
     }
 }
@@ -1217,7 +1231,7 @@ mod tests {
     #[test]
     fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\nhorizontal_eso_bandwidth_rad_s = 10.0\ncorridor_projection = \"moving\"\n"
         ))
         .unwrap();
         assert_eq!(
@@ -1264,6 +1278,20 @@ mod tests {
                 2.0
             )
         );
+        assert_eq!(
+            (
+                plain.horizontal_eso_bandwidth_rad_s,
+                governed.horizontal_eso_bandwidth_rad_s,
+                plain.corridor_projection,
+                governed.corridor_projection
+            ),
+            (
+                None,
+                Some(10.0),
+                crate::control::safety::CorridorProjection::Held,
+                crate::control::safety::CorridorProjection::Moving
+            )
+        );
         assert_eq!(governed.selected_filter(), plain.selected_filter());
         for (line, field) in [
             (
@@ -1278,6 +1306,10 @@ mod tests {
             (
                 "vertical_uncertainty_bound_m_s2 = -0.5",
                 "variants[0].vertical_uncertainty_bound_m_s2",
+            ),
+            (
+                "horizontal_eso_bandwidth_rad_s = 0.0",
+                "variants[0].horizontal_eso_bandwidth_rad_s",
             ),
         ] {
             let e = spec(&format!("{BASE}[[variants]]\nname = \"v\"\n{line}\n")).unwrap_err();
@@ -1429,6 +1461,8 @@ mod tests {
                 ", rate_priority: 1.0",
                 ", altitude_rate_governor: None",
                 ", vertical_eso_bandwidth_rad_s: None",
+                ", horizontal_eso_bandwidth_rad_s: None",
+                ", corridor_projection: Held",
                 ", vertical_command: Increment",
                 ", allocation_saturation: LeastSquares",
                 ", inputs: None",

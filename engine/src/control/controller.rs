@@ -35,6 +35,13 @@
 //! per second squared short of the truth, and the filter's rows with it
 //! (docs/validation.md, "A vertical ESO for the filter"). a_z,nom keeps the
 //! inner loop's Û_z: it is what eq. 36 will command.
+//!
+//! With `[safety] horizontal_eso_bandwidth_rad_s` (ours, off by default)
+//! the corridor row likewise takes Û_x, Û_y from an ESO of its own (eq. 67
+//! on x and y every control period, fed the horizontal command applied)
+//! instead of the outer loop's 1 rad/s one, which holds a gust's estimate
+//! for seconds after the gust has gone (docs/validation.md, "The corridor
+//! after a gust"). Eq. 68 keeps the outer loop's.
 
 use nalgebra::{DMatrix, Matrix4, Vector1, Vector2, Vector3, Vector4};
 use rand::Rng;
@@ -158,12 +165,22 @@ impl PaperControllerDesign {
             OuterSafetyFilter::new(safety)
                 .map_err(|e| ConfigError::new("safety", e.to_string()))?;
         }
-        if let Some(w) = safety.vertical_eso_bandwidth_rad_s {
+        for (field, bandwidth) in [
+            (
+                "safety.vertical_eso_bandwidth_rad_s",
+                safety.vertical_eso_bandwidth_rad_s,
+            ),
+            (
+                "safety.horizontal_eso_bandwidth_rad_s",
+                safety.horizontal_eso_bandwidth_rad_s,
+            ),
+        ] {
+            let Some(w) = bandwidth else { continue };
             // Eq. 67's Euler step at the control period (module doc).
             let w_dt = w / config.inner_rate_hz;
             if w_dt > 0.5 {
                 return Err(ConfigError::new(
-                    "safety.vertical_eso_bandwidth_rad_s",
+                    field,
                     format!(
                         "{w} rad/s at controller.inner_rate_hz = {} gives ω dt = {w_dt:.3}; \
                          must be at most 0.5",
@@ -233,6 +250,8 @@ impl PaperControllerDesign {
                 None
             },
             vertical_eso: None,
+            horizontal_eso: None,
+            last_u_xy_applied: Vector2::zeros(),
             applied_u_xy_sum: Vector2::zeros(),
             applied_periods: 0,
             applied_modified: false,
@@ -267,6 +286,12 @@ pub struct PaperController<'a> {
     /// The outer filter's vertical ESO (`[safety]
     /// vertical_eso_bandwidth_rad_s`), started at the first measurement.
     vertical_eso: Option<Eso<1>>,
+    /// The outer filter's horizontal ESO (`[safety]
+    /// horizontal_eso_bandwidth_rad_s`), started at the first measurement,
+    /// and the horizontal command applied in the period just flown, which
+    /// it is fed.
+    horizontal_eso: Option<Eso<2>>,
+    last_u_xy_applied: Vector2<f64>,
     /// Σ of the u_xy applied (after the outer filter) since the last outer
     /// update, their count, and whether any differed from the nominal: the
     /// ESO (eq. 67b) is stepped with their mean when one did.
@@ -363,6 +388,20 @@ impl Controller for PaperController<'_> {
                 (Some(_), None) => {}
             }
         }
+        // `[safety] horizontal_eso_bandwidth_rad_s`: the same for the
+        // corridor row's Û_x, Û_y, eq. 67 on x and y every control period,
+        // fed the horizontal command applied over the period just flown.
+        if let (Some(w), true) = (
+            d.safety.horizontal_eso_bandwidth_rad_s,
+            self.outer_filter.is_some(),
+        ) {
+            let p_xy = meas.position_ned_m.xy();
+            let v_xy = meas.velocity_ned_m_s.xy();
+            match &mut self.horizontal_eso {
+                None => self.horizontal_eso = Some(Eso::new(p_xy, v_xy, w)),
+                Some(eso) => eso.step(p_xy, v_xy, self.last_u_xy_applied, inner_dt),
+            }
+        }
         let (z_m, z_rate_m_s) = self.vertical_nav.update(
             z_accel,
             inner_dt,
@@ -411,7 +450,12 @@ impl Controller for PaperController<'_> {
                     - gains.lambda * e_z_dot
                     - gains.k[3] * (e_z_dot + gains.lambda * e_z)
                     - u_hat_z;
-                let d_h = self.outer.disturbance_estimate();
+                // The corridor row's horizontal disturbance: the outer
+                // loop's ESO, or the filter's own with `[safety]
+                // horizontal_eso_bandwidth_rad_s`.
+                let d_h = self
+                    .horizontal_eso
+                    .map_or(self.outer.disturbance_estimate(), |e| e.h3);
                 // The rows' vertical disturbance: the inner loop's Û_z, or
                 // the vertical ESO's when `[safety] vertical_eso_bandwidth_rad_s`.
                 let u_z_rows = self.vertical_eso.map_or(u_hat_z, |e| e.h3[0]);
@@ -432,6 +476,7 @@ impl Controller for PaperController<'_> {
                     ref_position_ned: r.position,
                     ref_velocity_ned: r.velocity,
                     ref_acceleration_ned: r.acceleration,
+                    ref_jerk_ned: r.jerk,
                     gravity_m_s2: g_n,
                     uncertainty_ned: Vector3::new(d_h.x, d_h.y, u_z_rows),
                     accel_nominal_ned: Vector3::new(self.outer.u_xy.x, self.outer.u_xy.y, a_z_nom),
@@ -451,6 +496,7 @@ impl Controller for PaperController<'_> {
                     delta_a_z = step.delta_accel_ned.z;
                     self.applied_modified = true;
                 }
+                self.last_u_xy_applied = u_xy_applied;
                 self.applied_u_xy_sum += u_xy_applied;
                 self.applied_periods += 1;
                 Some((step, inputs))

@@ -33,7 +33,11 @@
 //! | h5 = z_max − z (optional floor) | HOCBF | ḧ5 + k2z ḣ5 + k1z h5 ≥ ε5 | n = e_z |
 //!
 //! with ḣ1 = −2e⊥ᵀė and ḧ1 = −2‖P⊥ė‖² − 2e⊥ᵀ(a + Û − p̈_d) (P⊥ held over the
-//! step, exactly as in [`crate::control::safety`]). The second-order
+//! step, exactly as in [`crate::control::safety`]; with `[safety]
+//! corridor_projection = "moving"` eq. 61a's P⊥(t) is differentiated too,
+//! ḣ1 gaining −eᵀṖ⊥e and ḧ1 −4eᵀṖ⊥ė − eᵀP̈⊥e, so that a turn of the path
+//! that rotates along-track error into the corridor is in the row;
+//! [`projection_derivatives`]). The second-order
 //! conditions are the high-order CBFs of Xiao & Belta (ψ₀ = h,
 //! ψ₁ = ψ̇₀ + λ₁ψ₀, ψ̇₁ + λ₂ψ₁ ≥ 0 with λ₁λ₂ = k1, λ₁ + λ₂ = k2: Table 1's
 //! k1 = 2, k2 = 3 give λ = 1, 2, real poles, no overshoot of the boundary),
@@ -127,13 +131,13 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::config_error::ConfigError;
 use crate::control::safety::{
-    barriers, cross_track_projection, BarrierFlags, Barriers, SafetyConfig, CEILING, CLIMB_RATE,
-    CORRIDOR, DESCENT_RATE, FLOOR, MAX_BARRIERS,
+    barriers, cross_track_projection, BarrierFlags, Barriers, CorridorProjection, SafetyConfig,
+    CEILING, CLIMB_RATE, CORRIDOR, DESCENT_RATE, FLOOR, MAX_BARRIERS,
 };
 
 /// Which safety filter(s) a flight runs (`[safety] filter`).
@@ -364,6 +368,8 @@ pub struct OuterSafetyInputs {
     pub ref_velocity_ned: Vector3<f64>,
     /// p̈_d \[m/s²\].
     pub ref_acceleration_ned: Vector3<f64>,
+    /// p⃛_d \[m/s³\] (read with `corridor_projection = "moving"` only).
+    pub ref_jerk_ned: Vector3<f64>,
     /// g \[m/s²\].
     pub gravity_m_s2: f64,
     /// Û = \[Û_x, Û_y, Û_z\] \[m/s²\]: p̈ = a + Û (+ Ũ).
@@ -403,19 +409,33 @@ pub fn outer_constraints(cfg: &SafetyConfig, inp: &OuterSafetyInputs) -> OuterCo
     let mut rhs = [f64::INFINITY; MAX_BARRIERS];
     let mut eps = [0.0; MAX_BARRIERS];
 
-    // h1 (60a, 61): ḧ1 = −2‖P⊥ė‖² − 2e⊥ᵀ(a + Û − p̈_d), ḣ1 = −2e⊥ᵀė (P⊥ held).
+    // h1 (60a, 61) = d_m² − eᵀP⊥e. Held (Ṗ⊥ = 0): ḣ1 = −2e⊥ᵀė and
+    // ḧ1 = −2‖P⊥ė‖² − 2e⊥ᵀ(a + Û − p̈_d). Moving, the time-varying
+    // barrier's own derivatives: ḣ1 = −2e⊥ᵀė − eᵀṖ⊥e and
+    // ḧ1 = −2‖P⊥ė‖² − 4eᵀṖ⊥ė − eᵀP̈⊥e − 2e⊥ᵀ(a + Û − p̈_d).
     let p_perp = cross_track_projection(&inp.ref_velocity_ned, cfg.projection_min_speed_m_s);
     let e = inp.position_ned - inp.ref_position_ned;
     let e_dot = inp.velocity_ned - inp.ref_velocity_ned;
     let e_perp = p_perp * e;
     let e_perp_dot = p_perp * e_dot;
+    let (turn_rate_term, turn_accel_term) = match cfg.corridor_projection {
+        CorridorProjection::Held => (0.0, 0.0),
+        CorridorProjection::Moving => {
+            let (p_dot, p_ddot) = projection_derivatives(inp, cfg.projection_min_speed_m_s);
+            (
+                e.dot(&(p_dot * e)),
+                4.0 * e.dot(&(p_dot * e_dot)) + e.dot(&(p_ddot * e)),
+            )
+        }
+    };
     let d = cfg.corridor_half_width_m;
     let h1 = d * d - e_perp.norm_squared();
-    let h1_dot = -2.0 * e_perp.dot(&e_dot);
+    let h1_dot = -2.0 * e_perp.dot(&e_dot) - turn_rate_term;
     eps[CORRIDOR] = 2.0 * e_perp.norm() * cfg.uncertainty_bound_m_s2 + cfg.corridor_margin_m2_s2;
-    // −2‖P⊥ė‖² − 2e⊥ᵀ(a + Û − p̈_d) + k2p ḣ1 + k1p h1 ≥ ε1  ⇔  2e⊥ᵀa ≤ …
+    // ḧ1 + k2p ḣ1 + k1p h1 ≥ ε1  ⇔  2e⊥ᵀa ≤ …
     normal[CORRIDOR] = 2.0 * e_perp;
     rhs[CORRIDOR] = -2.0 * e_perp_dot.norm_squared()
+        - turn_accel_term
         - 2.0 * e_perp.dot(&(u - inp.ref_acceleration_ned))
         + cfg.k2p * h1_dot
         + cfg.k1p * h1
@@ -452,6 +472,29 @@ pub fn outer_constraints(cfg: &SafetyConfig, inp: &OuterSafetyInputs) -> OuterCo
         margins: eps,
         rows,
     }
+}
+
+/// Ṗ⊥ and P̈⊥ of eq. 61 (P⊥ = I − TTᵀ, T = ṗ_d/‖ṗ_d‖) from the
+/// reference's velocity, acceleration and jerk; zero where P⊥ = I (below
+/// `min_speed`). With s = ‖ṗ_d‖: ṡ = Tᵀp̈_d, Ṫ = (p̈_d − ṡT)/s,
+/// s̈ = Ṫᵀp̈_d + Tᵀp⃛_d, T̈ = (p⃛_d − s̈T − 2ṡṪ)/s, and
+/// Ṗ⊥ = −(ṪTᵀ + TṪᵀ), P̈⊥ = −(T̈Tᵀ + 2ṪṪᵀ + TT̈ᵀ).
+fn projection_derivatives(inp: &OuterSafetyInputs, min_speed: f64) -> (Matrix3<f64>, Matrix3<f64>) {
+    let v = inp.ref_velocity_ned;
+    let speed = v.norm();
+    if speed < min_speed || !speed.is_finite() {
+        return (Matrix3::zeros(), Matrix3::zeros());
+    }
+    let (a, j) = (inp.ref_acceleration_ned, inp.ref_jerk_ned);
+    let t = v / speed;
+    let speed_dot = t.dot(&a);
+    let t_dot = (a - t * speed_dot) / speed;
+    let speed_ddot = t_dot.dot(&a) + t.dot(&j);
+    let t_ddot = (j - t * speed_ddot - t_dot * (2.0 * speed_dot)) / speed;
+    let p_dot = -(t_dot * t.transpose() + t * t_dot.transpose());
+    let p_ddot =
+        -(t_ddot * t.transpose() + 2.0 * t_dot * t_dot.transpose() + t * t_ddot.transpose());
+    (p_dot, p_ddot)
 }
 
 /// min nᵀa over the bounds' set C (+∞ when C is empty): exact, so a row
@@ -1051,6 +1094,7 @@ mod tests {
                     ref_position_ned: pd,
                     ref_velocity_ned: vd,
                     ref_acceleration_ned: Vector3::zeros(),
+                    ref_jerk_ned: Vector3::zeros(),
                     gravity_m_s2: G,
                     uncertainty_ned: self.u_hat,
                     accel_nominal_ned: a_nom,
@@ -1177,6 +1221,7 @@ mod tests {
             ref_position_ned: Vector3::new(0.0, 0.0, -altitude_m),
             ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
             ref_acceleration_ned: Vector3::zeros(),
+            ref_jerk_ned: Vector3::zeros(),
             gravity_m_s2: G,
             uncertainty_ned: Vector3::zeros(),
             accel_nominal_ned: Vector3::new(0.3, -0.2, 1.0),
@@ -1266,6 +1311,7 @@ mod tests {
                 rng.gen_range(-1.0..1.0),
                 rng.gen_range(-0.5..0.5),
             ),
+            ref_jerk_ned: Vector3::zeros(),
             gravity_m_s2: G,
             uncertainty_ned: Vector3::new(
                 rng.gen_range(-2.0..2.0),
@@ -1393,6 +1439,7 @@ mod tests {
             ref_position_ned: Vector3::new(0.0, 0.0, -60.0),
             ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
             ref_acceleration_ned: Vector3::zeros(),
+            ref_jerk_ned: Vector3::zeros(),
             gravity_m_s2: G,
             uncertainty_ned: Vector3::zeros(),
             accel_nominal_ned: Vector3::new(1.0, -0.5, 0.0),
@@ -1580,6 +1627,7 @@ mod tests {
             ref_position_ned: Vector3::new(0.0, 0.0, -50.0),
             ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
             ref_acceleration_ned: Vector3::zeros(),
+            ref_jerk_ned: Vector3::zeros(),
             gravity_m_s2: G,
             uncertainty_ned: Vector3::new(0.5, 0.0, 0.0),
             accel_nominal_ned: Vector3::new(0.5, 0.3, 0.0),
@@ -1718,6 +1766,7 @@ mod tests {
             ref_position_ned: Vector3::new(0.0, 0.0, -50.0),
             ref_velocity_ned: vd,
             ref_acceleration_ned: 0.3 * vd, // along ṗ_d: P⊥ stays constant
+            ref_jerk_ned: Vector3::zeros(),
             gravity_m_s2: G,
             uncertainty_ned: Vector3::new(0.4, -0.3, 0.6),
             accel_nominal_ned: Vector3::zeros(),
@@ -1772,6 +1821,78 @@ mod tests {
         for i in 1..5 {
             assert!((con.margins[i] - 0.35).abs() < 1e-12);
         }
+    }
+
+    /// The corridor row in a turn against finite differences of h1 along
+    /// the model's trajectory and a reference with acceleration across its
+    /// velocity and a jerk (a turn that is itself turning): the moving
+    /// projection matches; the held one is off by the terms it leaves out.
+    #[test]
+    fn moving_projection_matches_finite_differences_in_a_turn() {
+        let vd = Vector3::new(12.0, 0.5, -0.4);
+        let ad = Vector3::new(-0.3, 1.1, 0.05);
+        let jd = Vector3::new(-0.08, 0.02, 0.01);
+        let inp = OuterSafetyInputs {
+            // 30 m ahead along the track, 2 m across it: the turn rotates
+            // the along-track error into the corridor.
+            position_ned: Vector3::new(30.0, 2.0, -51.0),
+            velocity_ned: Vector3::new(14.0, 1.5, -0.2),
+            ref_position_ned: Vector3::new(0.0, 0.0, -50.0),
+            ref_velocity_ned: vd,
+            ref_acceleration_ned: ad,
+            ref_jerk_ned: jd,
+            gravity_m_s2: G,
+            uncertainty_ned: Vector3::new(0.4, -0.3, 0.6),
+            accel_nominal_ned: Vector3::zeros(),
+            bounds: loose(),
+        };
+        let moving = SafetyConfig {
+            corridor_projection: CorridorProjection::Moving,
+            ..SafetyConfig::default()
+        };
+        let held = SafetyConfig::default();
+        let (con_moving, con_held) = (
+            outer_constraints(&moving, &inp),
+            outer_constraints(&held, &inp),
+        );
+        for a in [Vector3::new(0.0, 0.0, 0.0), Vector3::new(-3.0, 2.5, -2.0)] {
+            let acc = a + inp.uncertainty_ned;
+            let h1_at = |t: f64| -> f64 {
+                let p = inp.position_ned + inp.velocity_ned * t + acc * (0.5 * t * t);
+                let v = inp.velocity_ned + acc * t;
+                let pd =
+                    inp.ref_position_ned + vd * t + ad * (0.5 * t * t) + jd * (t * t * t / 6.0);
+                let vdt = vd + ad * t + jd * (0.5 * t * t);
+                barriers(&moving, &p, &v, &pd, &vdt).corridor_m2
+            };
+            let tau = 1e-3;
+            let (hm, h0, hp) = (h1_at(-tau), h1_at(0.0), h1_at(tau));
+            let lhs = (hp - 2.0 * h0 + hm) / (tau * tau)
+                + moving.k2p * (hp - hm) / (2.0 * tau)
+                + moving.k1p * h0;
+            let model = con_moving.slack(CORRIDOR, &a) + con_moving.margins[CORRIDOR];
+            assert!(
+                (lhs - model).abs() < 1e-4 * (1.0 + model.abs()),
+                "{lhs} vs {model}"
+            );
+            let held_model = con_held.slack(CORRIDOR, &a) + con_held.margins[CORRIDOR];
+            assert!((lhs - held_model).abs() > 1.0, "{lhs} vs {held_model}");
+        }
+        // The same normal and margin: the turn changes what the row asks
+        // for, not how a enters it.
+        assert_eq!(con_moving.normal[CORRIDOR], con_held.normal[CORRIDOR]);
+        assert_eq!(con_moving.margins[CORRIDOR], con_held.margins[CORRIDOR]);
+        // On a straight leg (p̈_d along ṗ_d, no jerk) both are the same row.
+        let straight = OuterSafetyInputs {
+            ref_acceleration_ned: 0.3 * vd,
+            ref_jerk_ned: Vector3::zeros(),
+            ..inp
+        };
+        let (m, h) = (
+            outer_constraints(&moving, &straight),
+            outer_constraints(&held, &straight),
+        );
+        assert!((m.rhs[CORRIDOR] - h.rhs[CORRIDOR]).abs() < 1e-9 * (1.0 + h.rhs[CORRIDOR].abs()));
     }
 
     #[test]
@@ -1894,6 +2015,7 @@ mod tests {
             ref_position_ned: Vector3::new(0.0, 0.0, -50.0),
             ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
             ref_acceleration_ned: Vector3::zeros(),
+            ref_jerk_ned: Vector3::zeros(),
             gravity_m_s2: G,
             uncertainty_ned: Vector3::zeros(),
             accel_nominal_ned: Vector3::new(2.0, 0.0, 0.0),

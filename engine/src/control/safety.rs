@@ -239,11 +239,52 @@ pub struct SafetyConfig {
     /// serialised scenario when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vertical_eso_bandwidth_rad_s: Option<f64>,
+    /// The outer filter's horizontal disturbance (Û_x, Û_y of its corridor
+    /// row) from its own ESO on x and y (eq. 67, fed the horizontal
+    /// command it applied, every control period) with this bandwidth
+    /// \[rad/s\], instead of the outer loop's (eq. 67 at
+    /// `[controller.outer] eso_bandwidth_rad_s`, 1 rad/s by default), which
+    /// lags a gust's onset and end by seconds (docs/validation.md, "The
+    /// corridor after a gust"). Read by the outer filter only; eq. 68 keeps
+    /// the outer loop's. Ours, not the paper's; in (0,
+    /// [`MAX_VERTICAL_ESO_BANDWIDTH`]], unset (the default) = the outer
+    /// loop's. Left out of the serialised scenario when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub horizontal_eso_bandwidth_rad_s: Option<f64>,
+    /// How the outer filter's corridor row treats the path's turning
+    /// ([`CorridorProjection`]): `"held"` (the default, P⊥ constant over a
+    /// step) or `"moving"` (eq. 61's P⊥(t) differentiated). Ours. Left out
+    /// of the serialised scenario at the default.
+    #[serde(skip_serializing_if = "CorridorProjection::is_held")]
+    pub corridor_projection: CorridorProjection,
     /// How the outer filter's vertical answer reaches the thrust
     /// ([`VerticalCommand`]): `"increment"` (the default) or `"held"`.
     /// Ours. Left out of the serialised scenario at the default.
     #[serde(skip_serializing_if = "VerticalCommand::is_increment")]
     pub vertical_command: VerticalCommand,
+}
+
+/// [`SafetyConfig::corridor_projection`]: the outer filter's corridor row
+/// (63a) with eq. 61's cross-track projection P⊥(t) held over the step or
+/// differentiated in time ([`crate::control::outer_safety`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CorridorProjection {
+    /// Ṗ⊥ = 0: ḣ1 = −2e⊥ᵀė. Exact on straight legs; in a turn it leaves
+    /// out how the path's rotation turns along-track error into
+    /// cross-track error. The default (the paper's filter does the same).
+    #[default]
+    Held,
+    /// h1 = d_m² − eᵀP⊥(t)e with Ṗ⊥ and P̈⊥ from the reference's
+    /// acceleration and jerk: the time-varying barrier's own derivatives.
+    Moving,
+}
+
+impl CorridorProjection {
+    /// The default (serde's `skip_serializing_if`).
+    pub fn is_held(&self) -> bool {
+        *self == Self::Held
+    }
 }
 
 /// [`SafetyConfig::vertical_command`]: how the outer filter's a_z is
@@ -308,6 +349,8 @@ impl Default for SafetyConfig {
             rate_priority: 1.0,
             altitude_rate_governor: None,
             vertical_eso_bandwidth_rad_s: None,
+            horizontal_eso_bandwidth_rad_s: None,
+            corridor_projection: CorridorProjection::Held,
             vertical_command: VerticalCommand::Increment,
         }
     }
@@ -368,6 +411,14 @@ impl SafetyConfig {
             if !(w > 0.0 && w <= MAX_VERTICAL_ESO_BANDWIDTH) {
                 return Err(ConfigError::new(
                     "vertical_eso_bandwidth_rad_s",
+                    format!("must be in (0, {MAX_VERTICAL_ESO_BANDWIDTH}] rad/s, got {w}"),
+                ));
+            }
+        }
+        if let Some(w) = self.horizontal_eso_bandwidth_rad_s {
+            if !(w > 0.0 && w <= MAX_VERTICAL_ESO_BANDWIDTH) {
+                return Err(ConfigError::new(
+                    "horizontal_eso_bandwidth_rad_s",
                     format!("must be in (0, {MAX_VERTICAL_ESO_BANDWIDTH}] rad/s, got {w}"),
                 ));
             }
@@ -2290,6 +2341,14 @@ mod tests {
             |c| c.vertical_eso_bandwidth_rad_s = Some(60.0),
             "vertical_eso_bandwidth_rad_s",
         );
+        bad(
+            |c| c.horizontal_eso_bandwidth_rad_s = Some(-1.0),
+            "horizontal_eso_bandwidth_rad_s",
+        );
+        bad(
+            |c| c.horizontal_eso_bandwidth_rad_s = Some(f64::INFINITY),
+            "horizontal_eso_bandwidth_rad_s",
+        );
         match SafetyFilter::new(&paper_cfg(), 0) {
             Err(SafetyFilterError::Config(e)) => assert_eq!(e.field, "rotor_count"),
             other => panic!("{other:?}"),
@@ -2310,6 +2369,21 @@ mod tests {
         assert_eq!(partial.floor_altitude_m, None);
         assert!(toml::to_string(&partial).is_ok());
         assert!(toml::from_str::<SafetyConfig>("ceiling = 90.0").is_err());
+        // The outer filter's corridor options: spelled, left out at their
+        // defaults (so earlier campaigns resume unchanged), refused otherwise.
+        let moving: SafetyConfig = toml::from_str(
+            "corridor_projection = \"moving\"\nhorizontal_eso_bandwidth_rad_s = 10.0",
+        )
+        .unwrap();
+        assert_eq!(moving.corridor_projection, CorridorProjection::Moving);
+        assert_eq!(moving.horizontal_eso_bandwidth_rad_s, Some(10.0));
+        let default_text = toml::to_string(&SafetyConfig::default()).unwrap();
+        assert!(
+            !default_text.contains("corridor_projection"),
+            "{default_text}"
+        );
+        assert!(!default_text.contains("horizontal_eso"), "{default_text}");
+        assert!(toml::from_str::<SafetyConfig>("corridor_projection = \"turning\"").is_err());
     }
 
     #[test]

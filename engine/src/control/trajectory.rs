@@ -16,6 +16,9 @@ pub struct RefSample {
     pub velocity: Vector3<f64>,
     /// p̈_d \[m/s²\].
     pub acceleration: Vector3<f64>,
+    /// p⃛_d \[m/s³\]: how fast the path turns its turning, for the outer
+    /// filter's moving cross-track projection (outer_safety.rs).
+    pub jerk: Vector3<f64>,
     /// ψ_d \[rad\] (unwrapped: the loop turns through 3π/2).
     pub yaw: f64,
     /// ψ̇_d \[rad/s\].
@@ -71,13 +74,13 @@ pub struct Waypoint {
     pub yaw_deg: f64,
 }
 
-/// σ5(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its first two derivatives in τ, τ clamped to [0, 1].
-fn sigma5(tau: f64) -> (f64, f64, f64) {
+/// σ5(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its first three derivatives in τ, τ clamped to [0, 1].
+fn sigma5(tau: f64) -> (f64, f64, f64, f64) {
     if tau <= 0.0 {
-        return (0.0, 0.0, 0.0);
+        return (0.0, 0.0, 0.0, 0.0);
     }
     if tau >= 1.0 {
-        return (1.0, 0.0, 0.0);
+        return (1.0, 0.0, 0.0, 0.0);
     }
     let t2 = tau * tau;
     let t3 = t2 * tau;
@@ -85,22 +88,28 @@ fn sigma5(tau: f64) -> (f64, f64, f64) {
         10.0 * t3 - 15.0 * t3 * tau + 6.0 * t3 * t2,
         30.0 * t2 - 60.0 * t3 + 30.0 * t2 * t2,
         60.0 * tau - 180.0 * t2 + 120.0 * t3,
+        60.0 - 360.0 * tau + 360.0 * t2,
     )
 }
 
 /// S(t; t0, T) = σ5((t − t0)/T) and its time derivatives (docs/design-choices.md §5).
-fn smooth_step(t: f64, t0: f64, duration: f64) -> (f64, f64, f64) {
-    let (s, ds, dds) = sigma5((t - t0) / duration);
-    (s, ds / duration, dds / (duration * duration))
+fn smooth_step(t: f64, t0: f64, duration: f64) -> (f64, f64, f64, f64) {
+    let (s, ds, dds, ddds) = sigma5((t - t0) / duration);
+    (
+        s,
+        ds / duration,
+        dds / (duration * duration),
+        ddds / (duration * duration * duration),
+    )
 }
 
 /// Sum of weighted smooth steps: Σ w_k S(t; t0_k, T_k) and derivatives.
-fn steps(t: f64, terms: &[(f64, f64, f64)]) -> (f64, f64, f64) {
+fn steps(t: f64, terms: &[(f64, f64, f64)]) -> (f64, f64, f64, f64) {
     terms
         .iter()
-        .fold((0.0, 0.0, 0.0), |(a, b, c), &(w, t0, dur)| {
-            let (s, ds, dds) = smooth_step(t, t0, dur);
-            (a + w * s, b + w * ds, c + w * dds)
+        .fold((0.0, 0.0, 0.0, 0.0), |(a, b, c, d), &(w, t0, dur)| {
+            let (s, ds, dds, ddds) = smooth_step(t, t0, dur);
+            (a + w * s, b + w * ds, c + w * dds, d + w * ddds)
         })
 }
 
@@ -175,24 +184,28 @@ impl PaperLoop {
         Self { nodes }
     }
 
-    /// Closed-form horizontal velocity and acceleration, and course with derivatives.
-    fn horizontal(t: f64) -> ((f64, f64, f64), [f64; 2], [f64; 2]) {
-        let (v, dv, _) = steps(t, &SPEED_TERMS);
+    /// Closed-form horizontal velocity, acceleration and jerk, and course with derivatives.
+    fn horizontal(t: f64) -> ((f64, f64, f64, f64), [f64; 2], [f64; 2], [f64; 2]) {
+        let (v, dv, ddv, _) = steps(t, &SPEED_TERMS);
         let chi = steps(t, &COURSE_TERMS);
         let (s, c) = chi.0.sin_cos();
         let vel = [v * c, v * s];
         // ẍ = V̇ cos χ − V χ̇ sin χ, ÿ = V̇ sin χ + V χ̇ cos χ.
         let acc = [dv * c - v * chi.1 * s, dv * s + v * chi.1 * c];
-        (chi, vel, acc)
+        // Their derivatives: the along-course part V̈ − V χ̇², the normal
+        // part 2V̇χ̇ + V χ̈, turned by χ.
+        let (along, normal) = (ddv - v * chi.1 * chi.1, 2.0 * dv * chi.1 + v * chi.2);
+        let jerk = [along * c - normal * s, along * s + normal * c];
+        (chi, vel, acc, jerk)
     }
 
     fn sample(&self, t: f64) -> RefSample {
         let t = t.clamp(0.0, PAPER_LOOP_DURATION_S);
-        let (chi, vel, acc) = Self::horizontal(t);
+        let (chi, vel, acc, jerk) = Self::horizontal(t);
         let k = ((t / TABLE_STEP_S) as usize).min(self.nodes.len() - 2);
         let (t0, t1) = (k as f64 * TABLE_STEP_S, (k + 1) as f64 * TABLE_STEP_S);
-        let (_, v0, a0) = Self::horizontal(t0);
-        let (_, v1, a1) = Self::horizontal(t1);
+        let (_, v0, a0, _) = Self::horizontal(t0);
+        let (_, v1, a1, _) = Self::horizontal(t1);
         let mut pos = [0.0; 2];
         for i in 0..2 {
             pos[i] = quintic_hermite(
@@ -208,6 +221,7 @@ impl PaperLoop {
             position: Vector3::new(pos[0], pos[1], -(3.0 + h.0)),
             velocity: Vector3::new(vel[0], vel[1], -h.1),
             acceleration: Vector3::new(acc[0], acc[1], -h.2),
+            jerk: Vector3::new(jerk[0], jerk[1], -h.3),
             yaw: chi.0,
             yaw_rate: chi.1,
             yaw_acceleration: chi.2,
@@ -288,6 +302,7 @@ impl TrajectorySpec {
                 position: Vector3::new(*north_m, *east_m, -altitude_m),
                 velocity: Vector3::zeros(),
                 acceleration: Vector3::zeros(),
+                jerk: Vector3::zeros(),
                 yaw: yaw_deg.to_radians(),
                 yaw_rate: 0.0,
                 yaw_acceleration: 0.0,
@@ -310,7 +325,7 @@ impl Trajectory {
                     .unwrap_or(0)
                     .min(points.len() - 2);
                 let (a, b) = (&points[k], &points[k + 1]);
-                let (s, ds, dds) = smooth_step(t, a.t_s, b.t_s - a.t_s);
+                let (s, ds, dds, ddds) = smooth_step(t, a.t_s, b.t_s - a.t_s);
                 let pa = Vector3::new(a.north_m, a.east_m, -a.altitude_m);
                 let pb = Vector3::new(b.north_m, b.east_m, -b.altitude_m);
                 let d = pb - pa;
@@ -319,6 +334,7 @@ impl Trajectory {
                     position: pa + d * s,
                     velocity: d * ds,
                     acceleration: d * dds,
+                    jerk: d * ddds,
                     yaw: a.yaw_deg.to_radians() + dyaw * s,
                     yaw_rate: dyaw * ds,
                     yaw_acceleration: dyaw * dds,
@@ -367,6 +383,36 @@ mod tests {
             let fd = (tr.sample(t + h).position - tr.sample(t - h).position) / (2.0 * h);
             assert!((fd - tr.sample(t).velocity).norm() < 1e-6, "t = {t}");
         }
+    }
+
+    #[test]
+    fn jerk_is_the_derivative_of_the_acceleration() {
+        // Central differences of the closed-form acceleration, in the turns,
+        // the speed changes and the climbs, and in a waypoint segment.
+        let tr = TrajectorySpec::PaperLoop.build();
+        let h = 1e-4;
+        for &t in &[25.0, 30.0, 75.0, 81.3, 133.33, 171.0, 200.05, 210.0] {
+            let fd = (tr.sample(t + h).acceleration - tr.sample(t - h).acceleration) / (2.0 * h);
+            let j = tr.sample(t).jerk;
+            assert!(
+                (fd - j).norm() < 1e-5 * (1.0 + j.norm()),
+                "t = {t}: {fd} vs {j}"
+            );
+        }
+        // In the first turn the normal part is there: V χ̈ with V = 12 m/s.
+        assert!(tr.sample(75.0).jerk.norm() > 1e-3);
+        let spec: TrajectorySpec = toml::from_str(
+            "kind = \"waypoints\"\npoints = [{ t_s = 0.0, north_m = 0.0, east_m = 0.0, altitude_m = 10.0 }, { t_s = 10.0, north_m = 50.0, east_m = 20.0, altitude_m = 20.0 }]",
+        )
+        .unwrap();
+        let wp = spec.build();
+        for &t in &[1.0, 4.2, 7.7] {
+            let fd = (wp.sample(t + h).acceleration - wp.sample(t - h).acceleration) / (2.0 * h);
+            assert!((fd - wp.sample(t).jerk).norm() < 1e-6, "t = {t}");
+        }
+        // σ5''' at τ = 0: 60/T³ along the segment (hand value).
+        let d = Vector3::new(50.0, 20.0, -10.0);
+        assert!((wp.sample(1e-12).jerk - d * 0.06).norm() < 1e-9);
     }
 
     #[test]
