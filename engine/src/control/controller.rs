@@ -694,6 +694,35 @@ mod tests {
         assert_eq!(outer, off);
     }
 
+    /// The filter's own ESOs are Euler-stepped at the control rate: a
+    /// bandwidth with ω dt > 0.5 there is refused, naming the field, for
+    /// the horizontal one as for the vertical one.
+    #[test]
+    fn a_filter_eso_too_fast_for_the_control_rate_is_refused() {
+        for horizontal in [true, false] {
+            let mut s = paper("s2.toml", FilterSelection::Outer);
+            s.controller.inner_rate_hz = 50.0;
+            s.controller.outer_rate_hz = 25.0;
+            // 30 rad/s: valid on its own (≤ 50), ω dt = 0.6 at 50 Hz.
+            if horizontal {
+                s.safety.horizontal_eso_bandwidth_rad_s = Some(30.0);
+            } else {
+                s.safety.vertical_eso_bandwidth_rad_s = Some(30.0);
+            }
+            let e = FlightSetup::new(&s).unwrap_err();
+            let axis = if horizontal { "horizontal" } else { "vertical" };
+            assert_eq!(e.field, format!("safety.{axis}_eso_bandwidth_rad_s"), "{e}");
+            assert!(e.to_string().contains("0.600"), "{e}");
+            // 20 rad/s is ω dt = 0.4: accepted.
+            if horizontal {
+                s.safety.horizontal_eso_bandwidth_rad_s = Some(20.0);
+            } else {
+                s.safety.vertical_eso_bandwidth_rad_s = Some(20.0);
+            }
+            assert!(FlightSetup::new(&s).is_ok());
+        }
+    }
+
     /// The §4.5 experiment (seed 0): the 2.2 m/s descent limit, broken
     /// without a filter, holds with the outer filter, which never has to
     /// relax it; the corridor holds too.
