@@ -74,8 +74,11 @@ pub struct Waypoint {
     pub yaw_deg: f64,
 }
 
+/// A value and its first three derivatives.
+type WithDerivatives = (f64, f64, f64, f64);
+
 /// σ5(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its first three derivatives in τ, τ clamped to [0, 1].
-fn sigma5(tau: f64) -> (f64, f64, f64, f64) {
+fn sigma5(tau: f64) -> WithDerivatives {
     if tau <= 0.0 {
         return (0.0, 0.0, 0.0, 0.0);
     }
@@ -93,7 +96,7 @@ fn sigma5(tau: f64) -> (f64, f64, f64, f64) {
 }
 
 /// S(t; t0, T) = σ5((t − t0)/T) and its time derivatives (docs/design-choices.md §5).
-fn smooth_step(t: f64, t0: f64, duration: f64) -> (f64, f64, f64, f64) {
+fn smooth_step(t: f64, t0: f64, duration: f64) -> WithDerivatives {
     let (s, ds, dds, ddds) = sigma5((t - t0) / duration);
     (
         s,
@@ -104,7 +107,7 @@ fn smooth_step(t: f64, t0: f64, duration: f64) -> (f64, f64, f64, f64) {
 }
 
 /// Sum of weighted smooth steps: Σ w_k S(t; t0_k, T_k) and derivatives.
-fn steps(t: f64, terms: &[(f64, f64, f64)]) -> (f64, f64, f64, f64) {
+fn steps(t: f64, terms: &[(f64, f64, f64)]) -> WithDerivatives {
     terms
         .iter()
         .fold((0.0, 0.0, 0.0, 0.0), |(a, b, c, d), &(w, t0, dur)| {
@@ -185,7 +188,7 @@ impl PaperLoop {
     }
 
     /// Closed-form horizontal velocity, acceleration and jerk, and course with derivatives.
-    fn horizontal(t: f64) -> ((f64, f64, f64, f64), [f64; 2], [f64; 2], [f64; 2]) {
+    fn horizontal(t: f64) -> (WithDerivatives, [f64; 2], [f64; 2], [f64; 2]) {
         let (v, dv, ddv, _) = steps(t, &SPEED_TERMS);
         let chi = steps(t, &COURSE_TERMS);
         let (s, c) = chi.0.sin_cos();
