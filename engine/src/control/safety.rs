@@ -234,7 +234,7 @@ pub struct SafetyConfig {
     /// instead of the inner loop's Û_z = Δ̂ + D̂ (eq. 26b's network and
     /// eq. 35's bounded robust term, which a strong updraft saturates).
     /// Read by the outer filter only ([`crate::control::controller`]).
-    /// Ours, not the paper's; in (0, [`MAX_VERTICAL_ESO_BANDWIDTH`]],
+    /// Ours, not the paper's; in (0, [`MAX_FILTER_ESO_BANDWIDTH`]],
     /// unset (the default) = the inner loop's Û_z. Left out of the
     /// serialised scenario when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -247,7 +247,7 @@ pub struct SafetyConfig {
     /// lags a gust's onset and end by seconds (docs/validation.md, "The
     /// corridor after a gust"). Read by the outer filter only; eq. 68 keeps
     /// the outer loop's. Ours, not the paper's; in (0,
-    /// [`MAX_VERTICAL_ESO_BANDWIDTH`]], unset (the default) = the outer
+    /// [`MAX_FILTER_ESO_BANDWIDTH`]], unset (the default) = the outer
     /// loop's. Left out of the serialised scenario when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub horizontal_eso_bandwidth_rad_s: Option<f64>,
@@ -310,10 +310,11 @@ impl VerticalCommand {
     }
 }
 
-/// The largest [`SafetyConfig::vertical_eso_bandwidth_rad_s`]: eq. 67's
+/// The largest [`SafetyConfig::vertical_eso_bandwidth_rad_s`] and
+/// [`SafetyConfig::horizontal_eso_bandwidth_rad_s`]: eq. 67's
 /// Euler step stays well inside its stability region (ω dt ≤ 0.5) at the
 /// default 100 Hz; the controller checks ω dt at the scenario's own rate.
-pub const MAX_VERTICAL_ESO_BANDWIDTH: f64 = 50.0;
+pub const MAX_FILTER_ESO_BANDWIDTH: f64 = 50.0;
 
 /// The largest [`SafetyConfig::rate_priority`]: keeps the outer QP's
 /// linear cost within six decades (with [`crate::control::outer_safety::SLACK_PENALTY`]).
@@ -407,19 +408,21 @@ impl SafetyConfig {
                 ));
             }
         }
-        if let Some(w) = self.vertical_eso_bandwidth_rad_s {
-            if !(w > 0.0 && w <= MAX_VERTICAL_ESO_BANDWIDTH) {
+        for (field, bandwidth) in [
+            (
+                "vertical_eso_bandwidth_rad_s",
+                self.vertical_eso_bandwidth_rad_s,
+            ),
+            (
+                "horizontal_eso_bandwidth_rad_s",
+                self.horizontal_eso_bandwidth_rad_s,
+            ),
+        ] {
+            let Some(w) = bandwidth else { continue };
+            if !(w > 0.0 && w <= MAX_FILTER_ESO_BANDWIDTH) {
                 return Err(ConfigError::new(
-                    "vertical_eso_bandwidth_rad_s",
-                    format!("must be in (0, {MAX_VERTICAL_ESO_BANDWIDTH}] rad/s, got {w}"),
-                ));
-            }
-        }
-        if let Some(w) = self.horizontal_eso_bandwidth_rad_s {
-            if !(w > 0.0 && w <= MAX_VERTICAL_ESO_BANDWIDTH) {
-                return Err(ConfigError::new(
-                    "horizontal_eso_bandwidth_rad_s",
-                    format!("must be in (0, {MAX_VERTICAL_ESO_BANDWIDTH}] rad/s, got {w}"),
+                    field,
+                    format!("must be in (0, {MAX_FILTER_ESO_BANDWIDTH}] rad/s, got {w}"),
                 ));
             }
         }
