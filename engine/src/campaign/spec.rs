@@ -238,6 +238,9 @@ pub struct Variant {
     /// variant, if it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corridor_projection: Option<crate::control::safety::CorridorProjection>,
+    /// `[safety] release_dwell_s` for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_dwell_s: Option<f64>,
 }
 
 impl Variant {
@@ -266,6 +269,9 @@ impl Variant {
         }
         if let Some(p) = self.corridor_projection {
             safety.corridor_projection = p;
+        }
+        if let Some(t) = self.release_dwell_s {
+            safety.release_dwell_s = Some(t);
         }
     }
 }
@@ -1231,7 +1237,7 @@ mod tests {
     #[test]
     fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\nhorizontal_eso_bandwidth_rad_s = 10.0\ncorridor_projection = \"moving\"\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\nhorizontal_eso_bandwidth_rad_s = 10.0\ncorridor_projection = \"moving\"\nrelease_dwell_s = 0.5\n"
         ))
         .unwrap();
         assert_eq!(
@@ -1292,6 +1298,10 @@ mod tests {
                 crate::control::safety::CorridorProjection::Moving
             )
         );
+        assert_eq!(
+            (plain.release_dwell_s, governed.release_dwell_s),
+            (None, Some(0.5))
+        );
         assert_eq!(governed.selected_filter(), plain.selected_filter());
         for (line, field) in [
             (
@@ -1311,6 +1321,7 @@ mod tests {
                 "horizontal_eso_bandwidth_rad_s = 0.0",
                 "variants[0].horizontal_eso_bandwidth_rad_s",
             ),
+            ("release_dwell_s = 10.0", "variants[0].release_dwell_s"),
         ] {
             let e = spec(&format!("{BASE}[[variants]]\nname = \"v\"\n{line}\n")).unwrap_err();
             assert_eq!(e.field, field, "{e}");
@@ -1464,6 +1475,7 @@ mod tests {
                 ", horizontal_eso_bandwidth_rad_s: None",
                 ", corridor_projection: Held",
                 ", vertical_command: Increment",
+                ", release_dwell_s: None",
                 ", allocation_saturation: LeastSquares",
                 ", inputs: None",
             ] {

@@ -245,7 +245,9 @@ impl PaperControllerDesign {
                 None
             },
             outer_filter: if self.safety.selected_filter().outer() {
-                OuterSafetyFilter::new(&self.safety).ok()
+                OuterSafetyFilter::new(&self.safety)
+                    .ok()
+                    .map(|f| f.with_control_period(self.inner_dt))
             } else {
                 None
             },

@@ -105,6 +105,22 @@
 //!   faults — and released, the loss rate is that of no filter
 //!   (docs/validation.md). Rows each meetable alone but not together are
 //!   still relaxed by the exact penalty above.
+//! * **A dwell before a released row returns** (`[safety]
+//!   release_dwell_s`, ours, off by default). Near the edge of reach a
+//!   row can turn meetable and unmeetable from one period to the next (the
+//!   bounds move with the measured attitude). Enforced, it asks for the
+//!   most the bounds allow; released, for nothing. So the answer jumps, the
+//!   attitude command with it, and eq. 69's command filter turns each jump
+//!   into a jump of the reference's angular acceleration. In the worst
+//!   safety-gust flight the roll–pitch torque then alternated by 20 kN m
+//!   every few periods, and the least-squares allocation paid for it in
+//!   collective (docs/validation.md, "The corridor after a gust"). With a
+//!   dwell, a row found unmeetable stays released until that long after
+//!   the last period it was: dwell-time switching (Hespanha & Morse,
+//!   "Stability of switched systems with average dwell-time", IEEE CDC
+//!   1999), so it comes back at most once per dwell. It is reported as
+//!   unmet while released, and [`OuterFilterStep::unmeetable`] keeps the
+//!   exact test.
 //! * **No solve when not needed.** If a_nom satisfies every barrier row,
 //!   and so does what the vehicle's saturations make of it
 //!   ([`AccelerationBounds::saturate`]: thrust clamped to the rotors', the
@@ -648,6 +664,10 @@ pub struct OuterSafetyFilter {
     a_values: Vec<f64>,
     b_values: Vec<f64>,
     solves: u64,
+    /// `[safety] release_dwell_s` in calls of [`Self::filter`] (0: off).
+    dwell_calls: u32,
+    /// Per row, the calls it stays released for.
+    release_left: [u32; MAX_BARRIERS],
 }
 
 impl std::fmt::Debug for OuterSafetyFilter {
@@ -750,12 +770,24 @@ impl OuterSafetyFilter {
             a_values: vals,
             b_values: b,
             solves: 0,
+            dwell_calls: 0,
+            release_left: [0; MAX_BARRIERS],
         })
     }
 
     /// The configuration it was built with.
     pub fn config(&self) -> &SafetyConfig {
         &self.cfg
+    }
+
+    /// The same filter, called every `period_s` \[s\]: sets the calls
+    /// `[safety] release_dwell_s` lasts.
+    pub fn with_control_period(mut self, period_s: f64) -> Self {
+        self.dwell_calls = self
+            .cfg
+            .release_dwell_s
+            .map_or(0, |t| (t / period_s).round().max(1.0) as u32);
+        self
     }
 
     /// QP solves since [`Self::new`].
@@ -768,6 +800,9 @@ impl OuterSafetyFilter {
         let cfg = &self.cfg;
         let nb = self.nb;
         let a_nom = inp.accel_nominal_ned;
+        for left in &mut self.release_left {
+            *left = left.saturating_sub(1);
+        }
         let mut step = OuterFilterStep {
             outcome: OuterFilterOutcome::Inactive,
             accel_ned: a_nom,
@@ -816,6 +851,19 @@ impl OuterSafetyFilter {
             *u = min_over_bounds(&con.normal[i], bd, g) > con.rhs[i];
         }
         step.unmeetable = flags(unmeetable);
+        // Released: unmeetable now, or within the dwell of the last time
+        // it was (module doc, "dwell").
+        let mut released = unmeetable;
+        if self.dwell_calls > 0 {
+            for i in 0..nb {
+                if unmeetable[i] {
+                    self.release_left[i] = self.dwell_calls;
+                } else if self.release_left[i] > 0 {
+                    released[i] = true;
+                }
+            }
+        }
+        let unmeetable = released;
         let (a_max, w_lo, h_max) = (
             bd.max_thrust_accel_m_s2,
             bd.min_thrust_accel_m_s2.max(0.0),
@@ -2040,5 +2088,65 @@ mod tests {
     fn filter_is_send() {
         fn assert_send<T: Send>() {}
         assert_send::<OuterSafetyFilter>();
+    }
+
+    /// Climbing at 3.32 m/s on the reference at 50 m: h3's row (k3 = 3,
+    /// ε = δ2 + εz,0 = 0.35) allows the lift g − a_z ≤ g + 3 (3.5 − 3.32)
+    /// − 0.35 = 10.0 m/s². a_nom asks for 10.5. With a thrust floor of 11
+    /// the row is unmeetable (released: a = a_nom saturated to the floor);
+    /// with a floor of 9 it is met at lift 10.0.
+    fn climbing(floor_m_s2: f64) -> OuterSafetyInputs {
+        OuterSafetyInputs {
+            position_ned: Vector3::new(0.0, 0.0, -50.0),
+            velocity_ned: Vector3::new(0.0, 12.0, -3.32),
+            ref_position_ned: Vector3::new(0.0, 0.0, -50.0),
+            ref_velocity_ned: Vector3::new(0.0, 12.0, 0.0),
+            ref_acceleration_ned: Vector3::zeros(),
+            ref_jerk_ned: Vector3::zeros(),
+            gravity_m_s2: G,
+            uncertainty_ned: Vector3::zeros(),
+            accel_nominal_ned: Vector3::new(0.0, 0.0, G - 10.5),
+            bounds: AccelerationBounds {
+                max_thrust_accel_m_s2: 20.0,
+                min_thrust_accel_m_s2: floor_m_s2,
+                max_horizontal_accel_m_s2: 5.0,
+            },
+        }
+    }
+
+    /// Without a dwell the row is enforced the first period it is meetable
+    /// again; with 0.05 s at 100 Hz it stays released, reported unmet but
+    /// not unmeetable, for the four periods after the unmeetable one, and is
+    /// enforced on the fifth.
+    #[test]
+    fn a_released_row_returns_only_after_the_dwell() {
+        let lift = |s: &OuterFilterStep| G - s.accel_ned.z;
+        for dwell in [None, Some(0.05)] {
+            let cfg = SafetyConfig {
+                corridor_half_width_m: 500.0,
+                release_dwell_s: dwell,
+                ..SafetyConfig::default()
+            };
+            let con = outer_constraints(&cfg, &climbing(9.0));
+            assert!((G + con.rhs[CLIMB_RATE] - 10.0).abs() < 1e-9);
+            let mut f = OuterSafetyFilter::new(&cfg)
+                .unwrap()
+                .with_control_period(0.01);
+            let first = f.filter(&climbing(11.0));
+            assert!(first.unmeetable.climb_rate && first.unmet.climb_rate);
+            assert!((lift(&first) - 11.0).abs() < 1e-6, "{first:?}");
+            let held_for = if dwell.is_some() { 4 } else { 0 };
+            for call in 0..held_for + 2 {
+                let step = f.filter(&climbing(9.0));
+                assert!(!step.unmeetable.climb_rate, "{call}: exact test");
+                if call < held_for {
+                    assert!(step.unmet.climb_rate, "{call}: {step:?}");
+                    assert!((lift(&step) - 10.5).abs() < 1e-6, "{call}: {step:?}");
+                } else {
+                    assert!(!step.unmet.any(), "{call}: {step:?}");
+                    assert!((lift(&step) - 10.0).abs() < 1e-6, "{call}: {step:?}");
+                }
+            }
+        }
     }
 }

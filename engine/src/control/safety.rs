@@ -262,7 +262,17 @@ pub struct SafetyConfig {
     /// Ours. Left out of the serialised scenario at the default.
     #[serde(skip_serializing_if = "VerticalCommand::is_increment")]
     pub vertical_command: VerticalCommand,
+    /// How long the outer filter keeps a row released after it was found
+    /// unmeetable, even if it turns meetable again \[s\]
+    /// ([`crate::control::outer_safety`], "dwell"). Ours; in (0,
+    /// [`MAX_RELEASE_DWELL_S`]], unset (the default) = released only while
+    /// unmeetable. Left out of the serialised scenario when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub release_dwell_s: Option<f64>,
 }
+
+/// The longest [`SafetyConfig::release_dwell_s`] accepted \[s\].
+pub const MAX_RELEASE_DWELL_S: f64 = 5.0;
 
 /// [`SafetyConfig::corridor_projection`]: the outer filter's corridor row
 /// (63a) with eq. 61's cross-track projection P⊥(t) held over the step or
@@ -353,6 +363,7 @@ impl Default for SafetyConfig {
             horizontal_eso_bandwidth_rad_s: None,
             corridor_projection: CorridorProjection::Held,
             vertical_command: VerticalCommand::Increment,
+            release_dwell_s: None,
         }
     }
 }
@@ -423,6 +434,14 @@ impl SafetyConfig {
                 return Err(ConfigError::new(
                     field,
                     format!("must be in (0, {MAX_FILTER_ESO_BANDWIDTH}] rad/s, got {w}"),
+                ));
+            }
+        }
+        if let Some(t) = self.release_dwell_s {
+            if !(t > 0.0 && t <= MAX_RELEASE_DWELL_S) {
+                return Err(ConfigError::new(
+                    "release_dwell_s",
+                    format!("must be in (0, {MAX_RELEASE_DWELL_S}] s, got {t}"),
                 ));
             }
         }
@@ -2387,6 +2406,19 @@ mod tests {
         );
         assert!(!default_text.contains("horizontal_eso"), "{default_text}");
         assert!(toml::from_str::<SafetyConfig>("corridor_projection = \"turning\"").is_err());
+        // The release dwell: left out unset, bounded when set.
+        assert!(!default_text.contains("release_dwell"), "{default_text}");
+        let dwell: SafetyConfig = toml::from_str("release_dwell_s = 0.5").unwrap();
+        assert_eq!(dwell.release_dwell_s, Some(0.5));
+        assert!(dwell.validate().is_ok());
+        for bad in ["0.0", "-1.0", "5.5", "nan"] {
+            let cfg: SafetyConfig = toml::from_str(&format!("release_dwell_s = {bad}")).unwrap();
+            assert_eq!(
+                cfg.validate().unwrap_err().field,
+                "release_dwell_s",
+                "{bad}"
+            );
+        }
     }
 
     #[test]
