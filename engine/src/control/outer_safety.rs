@@ -863,7 +863,6 @@ impl OuterSafetyFilter {
                 }
             }
         }
-        let unmeetable = released;
         let (a_max, w_lo, h_max) = (
             bd.max_thrust_accel_m_s2,
             bd.min_thrust_accel_m_s2.max(0.0),
@@ -883,7 +882,7 @@ impl OuterSafetyFilter {
         for i in 0..nb {
             let n = con.normal[i];
             let norm = n.norm();
-            let (unit, r) = if unmeetable[i] {
+            let (unit, r) = if released[i] {
                 // Released (module doc): 0 ≤ cap, always met, σᵢ = 0.
                 (Vector3::zeros(), cap)
             } else if norm > 1e-12 {
