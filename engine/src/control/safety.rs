@@ -429,21 +429,12 @@ impl SafetyConfig {
                 self.horizontal_eso_bandwidth_rad_s,
             ),
         ] {
-            let Some(w) = bandwidth else { continue };
-            if !(w > 0.0 && w <= MAX_FILTER_ESO_BANDWIDTH) {
-                return Err(ConfigError::new(
-                    field,
-                    format!("must be in (0, {MAX_FILTER_ESO_BANDWIDTH}] rad/s, got {w}"),
-                ));
+            if let Some(w) = bandwidth {
+                positive_up_to(field, w, MAX_FILTER_ESO_BANDWIDTH, "rad/s")?;
             }
         }
         if let Some(t) = self.release_dwell_s {
-            if !(t > 0.0 && t <= MAX_RELEASE_DWELL_S) {
-                return Err(ConfigError::new(
-                    "release_dwell_s",
-                    format!("must be in (0, {MAX_RELEASE_DWELL_S}] s, got {t}"),
-                ));
-            }
+            positive_up_to("release_dwell_s", t, MAX_RELEASE_DWELL_S, "s")?;
         }
         Ok(())
     }
@@ -455,6 +446,19 @@ impl SafetyConfig {
         } else {
             4
         }
+    }
+}
+
+/// `value` in (0, `max`] (NaN refused), else an error on `field` naming
+/// the interval in `unit`.
+fn positive_up_to(field: &str, value: f64, max: f64, unit: &str) -> Result<(), ConfigError> {
+    if value > 0.0 && value <= max {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!("must be in (0, {max}] {unit}, got {value}"),
+        ))
     }
 }
 
