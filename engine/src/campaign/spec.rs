@@ -241,6 +241,12 @@ pub struct Variant {
     /// `[safety] release_dwell_s` for this variant, if it differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub release_dwell_s: Option<f64>,
+    /// `[safety] updraft_escape_m_s2` for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub updraft_escape_m_s2: Option<f64>,
+    /// `[safety] updraft_escape_max_s` for this variant, if it differs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub updraft_escape_max_s: Option<f64>,
 }
 
 impl Variant {
@@ -272,6 +278,12 @@ impl Variant {
         }
         if let Some(t) = self.release_dwell_s {
             safety.release_dwell_s = Some(t);
+        }
+        if let Some(a) = self.updraft_escape_m_s2 {
+            safety.updraft_escape_m_s2 = Some(a);
+        }
+        if let Some(t) = self.updraft_escape_max_s {
+            safety.updraft_escape_max_s = t;
         }
     }
 }
@@ -1237,7 +1249,7 @@ mod tests {
     #[test]
     fn a_variant_sets_the_outer_filter_settings_and_bad_values_name_them() {
         let c = spec(&format!(
-            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\nhorizontal_eso_bandwidth_rad_s = 10.0\ncorridor_projection = \"moving\"\nrelease_dwell_s = 0.5\n"
+            "{BASE}[[variants]]\nname = \"outer\"\nsafety_filter = \"outer\"\n[[variants]]\nname = \"governed\"\nsafety_filter = \"outer\"\nrate_priority = 100.0\naltitude_rate_governor = 0.9\nvertical_eso_bandwidth_rad_s = 5.0\nvertical_command = \"held\"\nallocation_saturation = \"airmode\"\nvertical_uncertainty_bound_m_s2 = 2.0\nhorizontal_eso_bandwidth_rad_s = 10.0\ncorridor_projection = \"moving\"\nrelease_dwell_s = 0.5\nupdraft_escape_m_s2 = 1.8\nupdraft_escape_max_s = 5.0\n"
         ))
         .unwrap();
         assert_eq!(
@@ -1302,6 +1314,15 @@ mod tests {
             (plain.release_dwell_s, governed.release_dwell_s),
             (None, Some(0.5))
         );
+        assert_eq!(
+            (
+                plain.updraft_escape_m_s2,
+                plain.updraft_escape_max_s,
+                governed.updraft_escape_m_s2,
+                governed.updraft_escape_max_s
+            ),
+            (None, 4.0, Some(1.8), 5.0)
+        );
         assert_eq!(governed.selected_filter(), plain.selected_filter());
         for (line, field) in [
             (
@@ -1322,6 +1343,14 @@ mod tests {
                 "variants[0].horizontal_eso_bandwidth_rad_s",
             ),
             ("release_dwell_s = 10.0", "variants[0].release_dwell_s"),
+            (
+                "updraft_escape_m_s2 = 9.0",
+                "variants[0].updraft_escape_m_s2",
+            ),
+            (
+                "updraft_escape_max_s = 0.0",
+                "variants[0].updraft_escape_max_s",
+            ),
         ] {
             let e = spec(&format!("{BASE}[[variants]]\nname = \"v\"\n{line}\n")).unwrap_err();
             assert_eq!(e.field, field, "{e}");
@@ -1476,6 +1505,7 @@ mod tests {
                 ", corridor_projection: Held",
                 ", vertical_command: Increment",
                 ", release_dwell_s: None",
+                ", updraft_escape_m_s2: None, updraft_escape_max_s: 4.0",
                 ", allocation_saturation: LeastSquares",
                 ", inputs: None",
             ] {

@@ -71,6 +71,7 @@ impl FlightSetup {
             g,
             trajectory.start().position.xy(),
             &omega0,
+            &trajectory,
         )?;
         Ok(Self {
             scenario: scenario.clone(),

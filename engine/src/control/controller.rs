@@ -42,6 +42,13 @@
 //! instead of the outer loop's 1 rad/s one, which holds a gust's estimate
 //! for seconds after the gust has gone (docs/validation.md, "The corridor
 //! after a gust"). Eq. 68 keeps the outer loop's.
+//!
+//! With `[safety] updraft_escape_m_s2` (ours, off by default) every part
+//! of the step is handed the path shifted ahead of schedule while the
+//! working rotors windmill and the vehicle climbs
+//! ([`crate::control::updraft_escape`]): the along-track acceleration
+//! tilts the discs into the flow, which sheds the lift no thrust command
+//! can.
 
 use nalgebra::{DMatrix, Matrix4, Vector1, Vector2, Vector3, Vector4};
 use rand::Rng;
@@ -61,7 +68,8 @@ use crate::control::safety::{
     FilterStep, SafetyConfig, SafetyFilter, SafetyInputs, VerticalCommand,
 };
 use crate::control::scenario::ControllerConfig;
-use crate::control::trajectory::RefSample;
+use crate::control::trajectory::{RefSample, Trajectory};
+use crate::control::updraft_escape::{self, UpdraftEscape};
 use crate::motor;
 use crate::sensors::Measurement;
 use crate::vehicle::Vehicle;
@@ -134,6 +142,9 @@ pub struct PaperControllerDesign {
     start_xy: Vector2<f64>,
     /// The FDD as every flight starts it.
     fdd0: Fdd,
+    /// The path, for the updraft escape's time shift (`[safety]
+    /// updraft_escape_m_s2` set; [`crate::control::updraft_escape`]).
+    escape_path: Option<Trajectory>,
 }
 
 impl PaperControllerDesign {
@@ -147,6 +158,7 @@ impl PaperControllerDesign {
         g: DMatrix<f64>,
         start_xy: Vector2<f64>,
         omega0: &[f64],
+        trajectory: &Trajectory,
     ) -> Result<Self, ConfigError> {
         let n = nominal_vehicle.rotor_count();
         let fdd0 = Fdd::new(
@@ -213,6 +225,7 @@ impl PaperControllerDesign {
             inner_per_outer: (config.inner_rate_hz / config.outer_rate_hz).round() as u64,
             start_xy,
             fdd0,
+            escape_path: safety.updraft_escape_m_s2.map(|_| trajectory.clone()),
             nominal_vehicle: nominal_vehicle.clone(),
         })
     }
@@ -266,6 +279,10 @@ impl PaperControllerDesign {
             phi_att: DMatrix::zeros(4, n),
             prev: None,
             period: 0,
+            escape: self
+                .safety
+                .updraft_escape_m_s2
+                .map(|a| UpdraftEscape::new(a, self.safety.updraft_escape_max_s)),
         }
     }
 }
@@ -313,6 +330,8 @@ pub struct PaperController<'a> {
     prev: Option<Previous>,
     /// Control periods stepped so far.
     period: u64,
+    /// The updraft escape, when `[safety] updraft_escape_m_s2` is set.
+    escape: Option<UpdraftEscape>,
 }
 
 /// What the previous control period left for this one.
@@ -332,6 +351,22 @@ impl Controller for PaperController<'_> {
         let inner_dt = d.inner_dt;
         let k = self.period;
         self.period += 1;
+        // The updraft escape flies the path ahead of schedule while the
+        // rotors windmill (module doc of updraft_escape); every part below
+        // sees the shifted reference.
+        let shifted;
+        let r = match (self.escape.as_mut(), d.escape_path.as_ref()) {
+            (Some(escape), Some(path)) => {
+                let windmilling = updraft_escape::windmilling(
+                    &meas.current_a,
+                    self.fdd.alpha_hat(),
+                    -meas.velocity_ned_m_s.z,
+                );
+                shifted = escape.reference(meas.t, inner_dt, windmilling, r, &|t| path.sample(t));
+                &shifted
+            }
+            _ => r,
+        };
         // Outer loop (eqs. 66–69).
         if k % d.inner_per_outer == 0 {
             let outer_dt = inner_dt * d.inner_per_outer as f64;

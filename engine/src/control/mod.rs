@@ -19,3 +19,4 @@ pub mod scenario;
 mod scorer;
 pub mod timeseries;
 pub mod trajectory;
+pub mod updraft_escape;

@@ -269,10 +269,36 @@ pub struct SafetyConfig {
     /// unmeetable. Left out of the serialised scenario when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub release_dwell_s: Option<f64>,
+    /// The updraft escape's along-track acceleration \[m/s²\]: when the
+    /// working rotors windmill while the vehicle climbs, the path is flown
+    /// ahead of schedule at this acceleration, which tilts the discs into
+    /// the flow ([`crate::control::updraft_escape`]). Ours; in (0,
+    /// [`MAX_UPDRAFT_ESCAPE_M_S2`]], unset (the default) = no escape. Works
+    /// with any filter selection. Left out of the serialised scenario when
+    /// unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub updraft_escape_m_s2: Option<f64>,
+    /// The longest advance of one escape \[s\], in (0,
+    /// [`MAX_UPDRAFT_ESCAPE_S`]]. Ours; left out of the serialised scenario
+    /// at the default, 4 s (about how long §4.5's updraft windmills the
+    /// rotors on seed 1).
+    #[serde(skip_serializing_if = "is_default_escape_length")]
+    pub updraft_escape_max_s: f64,
 }
 
 /// The longest [`SafetyConfig::release_dwell_s`] accepted \[s\].
 pub const MAX_RELEASE_DWELL_S: f64 = 5.0;
+/// The largest [`SafetyConfig::updraft_escape_m_s2`] accepted \[m/s²\]
+/// (≈ 27° of tilt, within eq. 69's 30°).
+pub const MAX_UPDRAFT_ESCAPE_M_S2: f64 = 5.0;
+/// The longest [`SafetyConfig::updraft_escape_max_s`] accepted \[s\].
+pub const MAX_UPDRAFT_ESCAPE_S: f64 = 10.0;
+/// [`SafetyConfig::updraft_escape_max_s`] when not set \[s\].
+pub const DEFAULT_UPDRAFT_ESCAPE_S: f64 = 4.0;
+
+fn is_default_escape_length(s: &f64) -> bool {
+    *s == DEFAULT_UPDRAFT_ESCAPE_S
+}
 
 /// [`SafetyConfig::corridor_projection`]: the outer filter's corridor row
 /// (63a) with eq. 61's cross-track projection P⊥(t) held over the step or
@@ -364,6 +390,8 @@ impl Default for SafetyConfig {
             corridor_projection: CorridorProjection::Held,
             vertical_command: VerticalCommand::Increment,
             release_dwell_s: None,
+            updraft_escape_m_s2: None,
+            updraft_escape_max_s: DEFAULT_UPDRAFT_ESCAPE_S,
         }
     }
 }
@@ -436,6 +464,15 @@ impl SafetyConfig {
         if let Some(t) = self.release_dwell_s {
             positive_up_to("release_dwell_s", t, MAX_RELEASE_DWELL_S, "s")?;
         }
+        if let Some(a) = self.updraft_escape_m_s2 {
+            positive_up_to("updraft_escape_m_s2", a, MAX_UPDRAFT_ESCAPE_M_S2, "m/s²")?;
+        }
+        positive_up_to(
+            "updraft_escape_max_s",
+            self.updraft_escape_max_s,
+            MAX_UPDRAFT_ESCAPE_S,
+            "s",
+        )?;
         Ok(())
     }
 
@@ -2422,6 +2459,30 @@ mod tests {
                 "release_dwell_s",
                 "{bad}"
             );
+        }
+        // The updraft escape: left out unset (and its length at 4 s),
+        // bounded when set; the error names the field.
+        assert!(!default_text.contains("updraft_escape"), "{default_text}");
+        let escape: SafetyConfig =
+            toml::from_str("updraft_escape_m_s2 = 1.8\nupdraft_escape_max_s = 6.0").unwrap();
+        assert_eq!(
+            (escape.updraft_escape_m_s2, escape.updraft_escape_max_s),
+            (Some(1.8), 6.0)
+        );
+        assert!(escape.validate().is_ok());
+        assert_eq!(
+            toml::from_str::<SafetyConfig>(&toml::to_string(&escape).unwrap()).unwrap(),
+            escape
+        );
+        for (line, field) in [
+            ("updraft_escape_m_s2 = 0.0", "updraft_escape_m_s2"),
+            ("updraft_escape_m_s2 = 6.0", "updraft_escape_m_s2"),
+            ("updraft_escape_m_s2 = nan", "updraft_escape_m_s2"),
+            ("updraft_escape_max_s = -1.0", "updraft_escape_max_s"),
+            ("updraft_escape_max_s = 11.0", "updraft_escape_max_s"),
+        ] {
+            let cfg: SafetyConfig = toml::from_str(line).unwrap();
+            assert_eq!(cfg.validate().unwrap_err().field, field, "{line}");
         }
     }
 
