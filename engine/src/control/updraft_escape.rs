@@ -11,13 +11,15 @@
 //! J. G. Leishman, *Principles of Helicopter Aerodynamics*, 2nd ed., 2006,
 //! §2.14) cancels part of the updraft's from below. The escape asks for
 //! that tilt the only way that leaves the corridor alone: it flies the path
-//! ahead of its schedule. The reference handed to the loops is the path at
-//! t + τ(t) (time scaling of a fixed path, J. M. Hollerbach, "Dynamic
-//! scaling of manipulator trajectories", ASME J. Dyn. Sys. Meas. Control
-//! 106(1), 1984), with τ̈ = a/|ṗ_d| while the rotors windmill: an
-//! along-track acceleration a, for at most `updraft_escape_max_s`. Then τ̈ =
-//! −a/|ṗ_d| until τ̇ = 0, and τ returns to 0 critically damped. The
-//! barriers are still scored against the path on schedule.
+//! ahead of its schedule. The reference handed to the loops is the path's
+//! horizontal track at t + τ(t) (time scaling of a fixed path, J. M.
+//! Hollerbach, "Dynamic scaling of manipulator trajectories", ASME J. Dyn.
+//! Sys. Meas. Control 106(1), 1984), with τ̈ = a/|ṗ_d,xy| while the rotors
+//! windmill: an along-track acceleration a, for at most
+//! `updraft_escape_max_s`. Then τ̈ = −a/(2|ṗ_d,xy|) until τ̇ = 0, and τ
+//! returns to 0 critically damped. The altitude stays on schedule, so an
+//! advance never asks for a faster climb. The barriers are still scored
+//! against the path on schedule.
 //!
 //! The trigger reads only what the controller measures: at least
 //! [`UNPOWERED_SHARE`] of the working rotors (α̂ > 0.5) with a measured
@@ -54,7 +56,7 @@ const RETURN_SHARE: f64 = 0.5;
 /// τ and τ̇ below which the return has ended \[s, –\].
 const RETURN_DONE: f64 = 1e-3;
 /// A path slower than this over the ground \[m/s\] gives no advance: it
-/// has no along-track direction to advance in (and τ̈ = a/|ṗ_d| stays
+/// has no along-track direction to advance in (and τ̈ = a/|ṗ_d,xy| stays
 /// bounded).
 const MIN_PATH_SPEED_M_S: f64 = 2.0;
 
@@ -80,9 +82,9 @@ pub fn windmilling(current_a: &[f64], alpha_hat: &[f64], climb_m_s: f64) -> bool
 enum Phase {
     /// On schedule (τ = 0).
     Idle,
-    /// τ̈ = a/|ṗ_d| since `since_s`.
+    /// τ̈ = a/|ṗ_d,xy| since `since_s`.
     Advance { since_s: f64 },
-    /// τ̈ = −a/|ṗ_d| until τ̇ = 0.
+    /// τ̈ = −a/(2|ṗ_d,xy|) until τ̇ = 0.
     Brake,
     /// τ back to 0, critically damped.
     Return,
