@@ -14,17 +14,14 @@ Needs numpy and scipy (not in the test venv): by hand only.
 """
 import numpy as np
 from scipy.optimize import linprog
+
+from rotor_layout import rotor_xy
 fmax = 589.0
 umax = 0.95 * fmax
 alpha = np.ones(18)
 for j in (1, 3, 14, 18, 7, 11): alpha[j-1] = 0.0
 alpha[6-1] = 0.5; alpha[16-1] = 0.6
-pos = []
-for j in range(1, 13):
-    b = np.radians(15 + 30*(j-1)); pos.append((3.675*np.cos(b), 3.675*np.sin(b)))
-for j in range(13, 19):
-    b = np.radians(60*(j-13)); pos.append((1.95*np.cos(b), 1.95*np.sin(b)))
-pos = np.array(pos)
+pos = np.column_stack(rotor_xy())
 eps = np.array([(-1)**j for j in range(1, 19)])
 def headroom(scale, download=1.022):
     W = 450*scale*9.80665*download

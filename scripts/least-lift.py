@@ -14,10 +14,9 @@ zero roll and pitch moment about the reference point, with
   once: generous to the controller).
 Yaw, the rotors' in-plane forces and eq. 70's torques are left out, which
 also can only lower the bound. It prints the thrust flown and the bound, in
-units of the weight, with the rise above the path. Geometry:
-campaigns/vehicles/volocopter-2x.toml (12 rotors at 3.675 m from 15 deg in
-30 deg steps, 6 at 1.95 m from 0 deg in 60 deg steps). Needs polars, numpy
-and scipy (not in the test venv): by hand only.
+units of the weight, with the rise above the path. Geometry: read from
+campaigns/vehicles/volocopter-2x.toml (rotor_layout.py). Needs polars,
+numpy and scipy (not in the test venv): by hand only.
 
     python3 scripts/least-lift.py TS.parquet [--from 163] [--to 171] \
         [--mass-kg 405] [--every 0.25]
@@ -28,17 +27,9 @@ import numpy as np
 import polars as pl
 from scipy.optimize import linprog
 
+from rotor_layout import rotor_xy
+
 G = 9.80665
-
-
-def rotor_xy():
-    beta = [np.radians(15 + 30 * j) for j in range(12)] + [
-        np.radians(60 * j) for j in range(6)
-    ]
-    arm = [3.675] * 12 + [1.95] * 6
-    return np.array([a * np.cos(b) for a, b in zip(arm, beta)]), np.array(
-        [a * np.sin(b) for a, b in zip(arm, beta)]
-    )
 
 
 def columns(d, prefix):
