@@ -140,16 +140,7 @@ impl<C: Controller> Counterfactual<C> {
                     // The path sampled at t + τ(t), its derivatives by the
                     // chain rule: along the path, so a turn stays a turn.
                     let [tau, tau_d, tau_dd] = bang_bang(t, from_s, for_s, rate_per_s);
-                    let p = self.trajectory.sample(t + tau);
-                    let k = 1.0 + tau_d;
-                    q = RefSample {
-                        velocity: p.velocity * k,
-                        acceleration: p.acceleration * k * k + p.velocity * tau_dd,
-                        jerk: p.jerk * k * k * k + p.acceleration * (3.0 * k * tau_dd),
-                        yaw_rate: p.yaw_rate * k,
-                        yaw_acceleration: p.yaw_acceleration * k * k + p.yaw_rate * tau_dd,
-                        ..p
-                    };
+                    q = self.trajectory.sample(t + tau).time_scaled(tau_d, tau_dd);
                 }
                 Change::Push {
                     from_s,

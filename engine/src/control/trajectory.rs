@@ -27,6 +27,24 @@ pub struct RefSample {
     pub yaw_acceleration: f64,
 }
 
+impl RefSample {
+    /// This sample, of a path at t + τ(t), as the path flown on the shifted
+    /// schedule sees it at t: derivatives by the chain rule with τ̇ =
+    /// `tau_rate` and τ̈ = `tau_accel` (τ⃛ = 0): ṗ(1 + τ̇), p̈(1 + τ̇)² + ṗτ̈,
+    /// p⃛(1 + τ̇)³ + 3p̈(1 + τ̇)τ̈, and likewise for the heading.
+    pub fn time_scaled(&self, tau_rate: f64, tau_accel: f64) -> Self {
+        let k = 1.0 + tau_rate;
+        Self {
+            velocity: self.velocity * k,
+            acceleration: self.acceleration * (k * k) + self.velocity * tau_accel,
+            jerk: self.jerk * (k * k * k) + self.acceleration * (3.0 * k * tau_accel),
+            yaw_rate: self.yaw_rate * k,
+            yaw_acceleration: self.yaw_acceleration * (k * k) + self.yaw_rate * tau_accel,
+            ..*self
+        }
+    }
+}
+
 /// A trajectory a scenario asks for.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]

@@ -131,8 +131,9 @@ impl UpdraftEscape {
     /// `on_schedule`: updates the phase from `windmilling` (see
     /// [`windmilling`]), integrates τ and returns the reference to fly. On
     /// schedule that is `on_schedule` itself; otherwise the horizontal
-    /// track of `path` at t + τ with its derivatives by the chain rule
-    /// (ṗ(1 + τ̇), p̈(1 + τ̇)² + ṗτ̈, ...) and the altitude of `on_schedule`.
+    /// track and heading of `path` at t + τ with their derivatives by the
+    /// chain rule ([`RefSample::time_scaled`]) and the altitude of
+    /// `on_schedule`.
     pub fn reference(
         &mut self,
         t: f64,
@@ -189,20 +190,15 @@ impl UpdraftEscape {
         // The horizontal track and the heading at t + τ, by the chain rule;
         // the altitude stays on schedule, so an advance never asks for a
         // faster climb or descent than the path's.
-        let p = path(t + self.tau);
-        let k = 1.0 + self.tau_d;
+        let p = path(t + self.tau).time_scaled(self.tau_d, tau_dd);
         let horizontal = |v: Vector3<f64>| Vector3::new(v.x, v.y, 0.0);
         let vertical = |v: Vector3<f64>| Vector3::new(0.0, 0.0, v.z);
         RefSample {
             position: horizontal(p.position) + vertical(on_schedule.position),
-            velocity: horizontal(p.velocity * k) + vertical(on_schedule.velocity),
-            acceleration: horizontal(p.acceleration * (k * k) + p.velocity * tau_dd)
-                + vertical(on_schedule.acceleration),
-            jerk: horizontal(p.jerk * (k * k * k) + p.acceleration * (3.0 * k * tau_dd))
-                + vertical(on_schedule.jerk),
-            yaw: p.yaw,
-            yaw_rate: p.yaw_rate * k,
-            yaw_acceleration: p.yaw_acceleration * (k * k) + p.yaw_rate * tau_dd,
+            velocity: horizontal(p.velocity) + vertical(on_schedule.velocity),
+            acceleration: horizontal(p.acceleration) + vertical(on_schedule.acceleration),
+            jerk: horizontal(p.jerk) + vertical(on_schedule.jerk),
+            ..p
         }
     }
 }
